@@ -1,0 +1,1 @@
+"""The vaeloco services: each a pure core plus a thin Zenoh adapter."""

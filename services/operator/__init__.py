@@ -1,0 +1,1 @@
+"""The operator service: the one writer of the effective gait parameters."""

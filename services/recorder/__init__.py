@@ -1,0 +1,1 @@
+"""The recorder service: every message under ``vaeloco/<robot>/**`` into one MCAP file per run."""

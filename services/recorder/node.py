@@ -1,0 +1,81 @@
+"""Zenoh adapter of the recorder: subscribe to ``vaeloco/<robot>/**``, write one MCAP per run.
+
+The Zenoh callback only enqueues (key, payload, receive time); a writer thread does the JSON work,
+so a burst never blocks the network threads. SIGINT/SIGTERM drain the queue and finish the file.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import zenoh
+
+from services.recorder.mcap_log import McapLogWriter
+from shared.runtime import ServiceRuntime
+
+log = logging.getLogger("vaeloco.recorder")
+FLUSH_PERIOD_S = 0.2
+
+
+def run_file_name(robot: str, now: datetime | None = None) -> str:
+    now = now or datetime.now(UTC)
+    return f"{robot}_{now.strftime('%Y%m%dT%H%M%S')}_{now.microsecond:06d}.mcap"
+
+
+def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None = None) -> Path:
+    """Record until the runtime is told to stop; returns the finished file's path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / (file_name or run_file_name(runtime.keys.robot))
+    writer = McapLogWriter(path)
+    inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+
+    subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
+    runtime.mode = "recording"
+    log.info("recording %s to %s", runtime.keys.all, path)
+    last_flush = time.monotonic()
+
+    def drain(block_s: float) -> None:
+        nonlocal last_flush
+        try:
+            item = inbox.get(timeout=block_s)
+        except queue.Empty:
+            item = None
+        while item is not None:
+            t0 = time.perf_counter()
+            writer.write(*item)
+            runtime.timer.record(time.perf_counter() - t0)
+            runtime.counters.add("msgs_in")
+            try:
+                item = inbox.get_nowait()
+            except queue.Empty:
+                item = None
+        if time.monotonic() - last_flush > FLUSH_PERIOD_S:
+            writer.flush()
+            last_flush = time.monotonic()
+
+    try:
+        while runtime.running:
+            drain(0.05)
+    finally:
+        subscriber.undeclare()
+        drain(0.0)
+        writer.close()
+        log.info("wrote %d messages to %s", writer.message_count, path)
+        print(f"recorded {writer.message_count} messages to {path}", flush=True)
+    return path
+
+
+def main(robot: str, out_dir: Path, file_name: str | None = None) -> None:
+    with ServiceRuntime("recorder", robot) as runtime:
+        run_recorder(runtime, out_dir, file_name)
+
+
+

@@ -1,0 +1,1 @@
+"""The sim service: MuJoCo ANYmal behind the robot interface (the hardware-abstraction boundary)."""

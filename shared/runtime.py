@@ -1,0 +1,217 @@
+"""The service runtime every Zenoh adapter uses.
+
+It owns the session and gives each service the same behaviour: a liveliness token
+``<service>/alive``, a 1 Hz ``<service>/stats`` heartbeat (loop p50/p99/max, deadline misses,
+messages in/out/rejected), an ``<service>/error`` key on which every rejected message is explained,
+and a clean shutdown on SIGINT and SIGTERM.
+
+Subscriptions decode and validate with :mod:`shared.messages`; a payload that fails is counted,
+logged and explained on the error key, and the handler never sees it. A handler may itself raise
+:class:`~shared.messages.MessageError` (or ``ValueError``) to reject a well-formed but unacceptable
+request the same way.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from shared.keys import Keys
+from shared.messages import Error, Message, MessageError, Stats, decode, encode
+from shared.zenoh_settings import ZenohSettings
+
+log = logging.getLogger("vaeloco")
+
+STATS_PERIOD_S = 1.0
+
+
+class LoopTimer:
+    """Loop durations over the last stats window, and deadline misses since start."""
+
+    def __init__(self, window: int = 4000) -> None:
+        self._durations_s: collections.deque[float] = collections.deque(maxlen=window)
+        self._lock = threading.Lock()
+        self.deadline_misses = 0
+
+    def record(self, duration_s: float) -> None:
+        with self._lock:
+            self._durations_s.append(duration_s)
+
+    def miss(self, count: int = 1) -> None:
+        with self._lock:
+            self.deadline_misses += count
+
+    def take(self) -> tuple[float, float, float]:
+        """(p50, p99, max) in ms of the durations recorded since the last call; zeros if none."""
+        with self._lock:
+            values = np.fromiter(self._durations_s, dtype=float)
+            self._durations_s.clear()
+        if values.size == 0:
+            return 0.0, 0.0, 0.0
+        p50, p99 = np.percentile(values, [50, 99])
+        return 1e3 * float(p50), 1e3 * float(p99), 1e3 * float(values.max())
+
+
+class Counters:
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.msgs_in = 0
+        self.msgs_out = 0
+        self.msgs_rejected = 0
+
+    def add(self, name: str, n: int = 1) -> None:
+        with self._lock:
+            setattr(self, name, getattr(self, name) + n)
+
+
+class ServiceRuntime:
+    """A service's Zenoh session, heartbeat, error reporting and shutdown signal."""
+
+    def __init__(self, service: str, robot: str, settings: ZenohSettings | None = None,
+                 install_signal_handlers: bool = True) -> None:
+        self.service = service
+        self.keys = Keys(robot)
+        self.settings = settings or ZenohSettings.from_env()
+        self.stop_event = threading.Event()
+        self.timer = LoopTimer()
+        self.counters = Counters()
+        self.mode = ""  # a short word the service sets to say what it is doing (in stats)
+        self._started_s = time.monotonic()
+        self._error_seq = 0
+        self._stats_seq = 0
+        self._publish_lock = threading.Lock()
+        if install_signal_handlers:
+            signal.signal(signal.SIGINT, self._on_signal)
+            signal.signal(signal.SIGTERM, self._on_signal)
+        self.session = zenoh.open(self.settings.to_config())
+        self._declared: list[Any] = []
+        self._error_pub = self.publisher(self.keys.error(service), express=False, count=False)
+        self._stats_pub = self.publisher(self.keys.stats(service), express=False, count=False)
+        self._token = self.session.liveliness().declare_token(self.keys.alive(service))
+        self._stats_thread = threading.Thread(target=self._stats_loop, name="stats", daemon=True)
+        self._stats_thread.start()
+        log.info("%s up for %s (zenoh %s, connect %s)", service, robot, self.settings.mode,
+                 ",".join(self.settings.connect))
+
+    # ----------------------------------------------------------------------------------------
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        log.info("%s: signal %d, shutting down", self.service, signum)
+        self.stop_event.set()
+
+    @property
+    def running(self) -> bool:
+        return not self.stop_event.is_set()
+
+    def publisher(self, key: str, express: bool = True, drop: bool = False,
+                  count: bool = True) -> Publisher:
+        """A publisher for messages; ``express`` sends at once, ``drop`` sheds load when congested."""
+        congestion = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
+        pub = self.session.declare_publisher(key, express=express, congestion_control=congestion)
+        self._declared.append(pub)
+        return Publisher(pub, self.counters if count else None)
+
+    def subscribe(self, key: str, cls: type[Message] | None,
+                  handler: Callable[[Any, str], None]) -> None:
+        """Call ``handler(message, key)`` for every valid message on ``key`` (zenoh's thread).
+
+        With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
+        """
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key_str = str(sample.key_expr)
+            self.counters.add("msgs_in")
+            try:
+                payload = sample.payload.to_bytes()
+                handler(payload if cls is None else decode(payload, cls), key_str)
+            except (MessageError, ValueError) as exc:
+                self.reject(key_str, str(exc))
+            except Exception as exc:  # a bug in a handler must not kill the subscriber
+                log.exception("%s: handler for %s failed", self.service, key_str)
+                self.reject(key_str, f"internal error: {exc!r}")
+
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
+
+    def reject(self, key: str, reason: str) -> None:
+        """Count a rejected message and explain it on the error key."""
+        self.counters.add("msgs_rejected")
+        self.report_error(key, reason)
+
+    def report_error(self, key: str, reason: str) -> None:
+        """Publish and log an error about ``key`` (also used for faults that are not rejections)."""
+        log.warning("%s: %s: %s", self.service, key, reason)
+        with self._publish_lock:
+            self._error_seq += 1
+            seq = self._error_seq
+        self._error_pub.put(Error(service=self.service, seq=seq, key=key, reason=reason[:2000]))
+
+    def stats(self) -> Stats:
+        p50, p99, pmax = self.timer.take()
+        self._stats_seq += 1
+        return Stats(service=self.service, seq=self._stats_seq,
+                     uptime_s=time.monotonic() - self._started_s, loop_p50_ms=p50,
+                     loop_p99_ms=p99, loop_max_ms=pmax, deadline_misses=self.timer.deadline_misses,
+                     msgs_in=self.counters.msgs_in, msgs_out=self.counters.msgs_out,
+                     msgs_rejected=self.counters.msgs_rejected, mode=self.mode)
+
+    def _stats_loop(self) -> None:
+        while not self.stop_event.wait(STATS_PERIOD_S):
+            try:
+                self._stats_pub.put(self.stats())
+            except zenoh.ZError:  # session closing
+                return
+
+    def wait(self) -> None:
+        """Block until SIGINT/SIGTERM (for services that only react to messages)."""
+        while not self.stop_event.wait(0.2):
+            pass
+
+    def close(self) -> None:
+        self.stop_event.set()
+        self._stats_thread.join(timeout=2.0)
+        try:
+            self._token.undeclare()
+            for entity in reversed(self._declared):
+                entity.undeclare()
+        except zenoh.ZError:
+            pass
+        self.session.close()
+        log.info("%s down", self.service)
+
+    def __enter__(self) -> ServiceRuntime:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Publisher:
+    """A Zenoh publisher that encodes messages and counts what it sends."""
+
+    def __init__(self, pub: zenoh.Publisher, counters: Counters | None) -> None:
+        self._pub = pub
+        self._counters = counters
+
+    def put(self, msg: Message) -> None:
+        self._pub.put(encode(msg))
+        if self._counters is not None:
+            self._counters.add("msgs_out")
+
+    def put_bytes(self, payload: bytes) -> None:
+        self._pub.put(payload)
+        if self._counters is not None:
+            self._counters.add("msgs_out")
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+def configure_logging(level: str = "INFO") -> None:
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
