@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import logging
 import queue
-
 import time
 from datetime import UTC, datetime
 from pathlib import Path

@@ -1,0 +1,152 @@
+"""Zenoh adapter of the sim: publishes ``sim/state``, takes ``wbc/command``, ``sim/push``, ``sim/reset``.
+
+Two clocks (DESIGN §4):
+
+* real time (default): the sim is the clock. It publishes state k, sleeps until tick k+1, then steps
+  with the latest command it holds (zero-order hold). Command k not there by then is a deadline miss.
+* lockstep: after publishing state k the sim waits for command k before stepping, so a run is
+  repeatable whatever the load. While no controller's liveliness token is seen it keeps real time
+  (the drives hold the robot in freeze), so a lockstep sim never hangs for want of a controller.
+
+Messages from Zenoh threads are queued and applied by the loop thread at the start of a tick; the
+core is only ever touched by the loop thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+from services.sim.core import SimConfig, SimCore
+from shared.messages import JointCommand, Push, Reset
+from shared.runtime import ServiceRuntime
+
+log = logging.getLogger("vaeloco.sim")
+CATCH_UP_LIMIT_S = 0.1  # further behind than this, real time re-anchors instead of racing
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    sim: SimConfig = SimConfig()
+    lockstep: bool = False
+    duration_s: float | None = None  # stop after this much robot time (None: until signalled)
+    lockstep_timeout_s: float = 1.0  # a controller silent this long is reported, then waited on
+
+
+class SimNode:
+    def __init__(self, runtime: ServiceRuntime, config: SimNodeConfig) -> None:
+        self.runtime = runtime
+        self.config = config
+        self.core = SimCore(config.sim)
+        keys = runtime.keys
+        self._state_pub = runtime.publisher(keys.state, express=True)
+        self._lock = threading.Condition()
+        self._command: JointCommand | None = None
+        self._pending: list[Push | Reset] = []
+        self._controller_alive = False
+        runtime.subscribe(keys.command, JointCommand, self._on_command)
+        runtime.subscribe(keys.push, Push, self._on_event)
+        runtime.subscribe(keys.reset, Reset, self._on_event)
+        self._alive_sub = runtime.session.liveliness().declare_subscriber(
+            keys.alive("wbc"), self._on_controller_liveliness, history=True)
+
+    # ------------------------------------------------------------------ Zenoh threads
+    def _on_command(self, cmd: JointCommand, _key: str) -> None:
+        with self._lock:
+            if self._command is not None and cmd.k < self._command.k:
+                raise ValueError(f"command for tick {cmd.k} after one for {self._command.k}")
+            self._command = cmd
+            self._lock.notify_all()
+
+    def _on_event(self, msg: Push | Reset, _key: str) -> None:
+        with self._lock:
+            self._pending.append(msg)
+
+    def _on_controller_liveliness(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self._controller_alive = sample.kind == zenoh.SampleKind.PUT
+            self._lock.notify_all()
+
+    # ------------------------------------------------------------------ loop thread
+    def _take_inputs(self) -> None:
+        with self._lock:
+            cmd, pending = self._command, self._pending
+            self._pending = []
+        for msg in pending:
+            if isinstance(msg, Push):
+                self.core.push(msg)
+                log.info("push %s N for %.3f s", list(msg.force_world), msg.duration_s)
+            else:
+                self.core.reset(msg)
+                log.info("reset to (%.2f, %.2f) yaw %.2f", msg.x_m, msg.y_m, msg.yaw_rad)
+        if cmd is not None and cmd.k != self.core.last_command_k:
+            try:
+                self.core.accept_command(cmd)
+            except ValueError as exc:
+                self.runtime.reject(self.runtime.keys.command, str(exc))
+
+    def _wait_for_command(self, k: int) -> None:
+        """Lockstep: block until command k is in, or no controller is alive."""
+        reported = False
+        deadline = time.monotonic() + self.config.lockstep_timeout_s
+        with self._lock:
+            while self.runtime.running and self._controller_alive and (
+                    self._command is None or self._command.k < k):
+                self._lock.wait(timeout=0.05)
+                if not reported and time.monotonic() > deadline:
+                    reported = True
+                    self.runtime.report_error(self.runtime.keys.command,
+                                              f"lockstep: no command for tick {k} after "
+                                              f"{self.config.lockstep_timeout_s} s; waiting")
+
+    def run(self) -> None:
+        core, runtime = self.core, self.runtime
+        dt_s = 1.0 / self.config.sim.control_rate_hz
+        max_ticks = (None if self.config.duration_s is None
+                     else round(self.config.duration_s * self.config.sim.control_rate_hz))
+        runtime.mode = core.mode.value
+        self._state_pub.put(core.state)
+        next_tick_s = time.monotonic() + dt_s
+        while runtime.running and (max_ticks is None or core.k < max_ticks):
+            if self.config.lockstep and self._controller_alive:
+                self._wait_for_command(core.k)
+                next_tick_s = time.monotonic()
+            else:
+                now = time.monotonic()
+                if next_tick_s - now > 0:
+                    time.sleep(next_tick_s - now)
+                elif now - next_tick_s > CATCH_UP_LIMIT_S:
+                    log.warning("sim %.0f ms behind real time; re-anchoring",
+                                1e3 * (now - next_tick_s))
+                    next_tick_s = now
+                next_tick_s += dt_s
+            t0 = time.perf_counter()
+            self._take_inputs()
+            if core.mode.value == "command" and core.last_command_k < core.k:
+                runtime.timer.miss()  # command k did not arrive by tick k+1
+            state, events = core.step()
+            self._state_pub.put(state)
+            runtime.timer.record(time.perf_counter() - t0)
+            runtime.mode = core.mode.value
+            for event in events:
+                runtime.report_error(runtime.keys.command, event)
+        log.info("sim stopped at tick %d (t = %.3f s)", core.k, core.state.t)
+
+    def close(self) -> None:
+        self._alive_sub.undeclare()
+
+
+def main(robot: str, lockstep: bool = False, duration_s: float | None = None,
+         friction: float = 0.8, seed: int = 0) -> None:
+    config = SimNodeConfig(sim=SimConfig(robot=robot, friction=friction, seed=seed),
+                           lockstep=lockstep, duration_s=duration_s)
+    with ServiceRuntime("sim", robot) as runtime:
+        node = SimNode(runtime, config)
+        try:
+            node.run()
+        finally:
+            node.close()

@@ -1,0 +1,1 @@
+"""vaeloco: the command line and the launcher that runs the services together."""

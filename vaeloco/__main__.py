@@ -1,0 +1,3 @@
+from vaeloco.cli import main
+
+main()

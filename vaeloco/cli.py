@@ -1,0 +1,194 @@
+"""The ``vaeloco`` command line."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from shared.robots import ROBOT_NAMES
+from shared.runtime import configure_logging
+
+RUNNABLE_SERVICES = ("sim", "operator", "recorder")  # the others join as their issues land
+robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
+                            show_default=True, help="Which robot (also the key prefix).")
+
+
+@click.group()
+@click.option("--log-level", default="INFO", show_default=True,
+              type=click.Choice(["DEBUG", "INFO", "WARNING", "ERROR"]))
+def main(log_level: str) -> None:
+    """vaeloco: quadruped locomotion on a learned gait space, as Zenoh services over MuJoCo."""
+    configure_logging(log_level)
+
+
+@main.command()
+@robot_option
+@click.option("--duration", type=float, default=None,
+              help="Seconds of robot time to run (default: until Ctrl-C).")
+@click.option("--record", "record_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Folder for the run's MCAP file.")
+@click.option("--port", type=int, default=7447, show_default=True,
+              help="Router port on 127.0.0.1 (0: pick a free one).")
+@click.option("--lockstep", is_flag=True, help="Sim waits for each command (repeatable runs).")
+@click.option("--verbose", is_flag=True, help="Show the services' standard output.")
+def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
+       verbose: bool) -> None:
+    """Start a router and every service as its own process, run, stop, print the MCAP path."""
+    from vaeloco.launcher import up as launch
+
+    if duration is not None and duration <= 0:
+        raise click.BadParameter("must be positive", param_hint="--duration")
+    try:
+        launch(robot, duration, record_dir, port, lockstep=lockstep, verbose=verbose)
+    except (RuntimeError, TimeoutError) as exc:
+        raise click.ClickException(str(exc)) from None
+
+
+@main.command()
+@click.option("--listen", default="tcp/127.0.0.1:7447", show_default=True,
+              help="Endpoint the router listens on.")
+def router(listen: str) -> None:
+    """A Zenoh router (what the eclipse/zenoh container is in compose)."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from shared.runtime import log
+    from shared.zenoh_settings import router_settings
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    session = zenoh.open(router_settings(listen).to_config())
+    log.info("router listening on %s", listen)
+    stop.wait()
+    session.close()
+
+
+@main.command()
+@click.argument("service", type=click.Choice(RUNNABLE_SERVICES))
+@robot_option
+@click.option("--duration", type=float, default=None, help="sim: seconds of robot time to run.")
+@click.option("--lockstep", is_flag=True, help="sim: wait for each command before stepping.")
+@click.option("--friction", type=float, default=0.8, show_default=True,
+              help="sim: ground friction coefficient.")
+@click.option("--seed", type=int, default=0, show_default=True, help="sim: random seed.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs"), show_default=True, help="recorder: output folder.")
+@click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
+@click.option("--mode", "zenoh_mode", type=click.Choice(["peer", "client"]), default=None,
+              help="Zenoh mode (default: $VAELOCO_ZENOH_MODE or peer).")
+@click.option("--connect", default=None,
+              help="Zenoh endpoints, comma separated (default: $VAELOCO_ZENOH_CONNECT or "
+                   "tcp/127.0.0.1:7447).")
+def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
+        seed: int, out_dir: Path, file_name: str | None, zenoh_mode: str | None,
+        connect: str | None) -> None:
+    """Run one service alone (what each compose container runs)."""
+    import os
+
+    from shared.zenoh_settings import ENV_CONNECT, ENV_MODE
+
+    if zenoh_mode:
+        os.environ[ENV_MODE] = zenoh_mode
+    if connect:
+        os.environ[ENV_CONNECT] = connect
+    if service == "sim":
+        if not 0.0 < friction <= 5.0:
+            raise click.BadParameter("must be in (0, 5]", param_hint="--friction")
+        from services.sim.node import main as sim_main
+
+        sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed)
+    elif service == "operator":
+        from services.operator.node import main as operator_main
+
+        operator_main(robot)
+    elif service == "recorder":
+        from services.recorder.node import main as recorder_main
+
+        recorder_main(robot, out_dir, file_name)
+
+
+@main.group()
+def log() -> None:
+    """Inspect and repair MCAP logs."""
+
+
+@log.command("info")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+def log_info(path: Path, as_json: bool) -> None:
+    """Channels, message counts, rates and sequence gaps of a log."""
+    from services.recorder.log_tools import format_summary, summarize, summary_json
+
+    try:
+        summaries = summarize(path)
+    except Exception as exc:  # the mcap reader raises many types for a damaged file
+        raise click.ClickException(f"cannot read {path}: {exc} "
+                                   "(a killed writer? try `vaeloco log recover`)") from None
+    click.echo(summary_json(summaries) if as_json else format_summary(path, summaries))
+
+
+@log.command("recover")
+@click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
+def log_recover(src: Path, dst: Path) -> None:
+    """Rewrite every complete record of a truncated log into a finished file."""
+    from services.recorder.log_tools import recover
+
+    if src.resolve() == dst.resolve():
+        raise click.BadParameter("must differ from SRC", param_hint="DST")
+    report = recover(src, dst)
+    click.echo(f"recovered {report.messages} messages on {report.channels} channels into {dst}"
+               + (f" (input truncated: {report.reason})" if report.truncated else ""))
+
+
+@main.command()
+@robot_option
+@click.option("--force", nargs=3, type=float, required=True, help="Force on the base, N, world.")
+@click.option("--duration", type=float, default=0.1, show_default=True, help="Seconds.")
+@click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
+def push(robot: str, force: tuple[float, float, float], duration: float, connect: str) -> None:
+    """Push the simulated robot's base (e.g. --force 0 80 0 --duration 0.1)."""
+    _put_message(robot, connect, "push", {"force_world": list(force), "duration_s": duration})
+
+
+@main.command()
+@robot_option
+@click.option("--x", "x_m", type=float, default=0.0)
+@click.option("--y", "y_m", type=float, default=0.0)
+@click.option("--yaw", "yaw_rad", type=float, default=0.0)
+@click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
+def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str) -> None:
+    """Put the simulated robot back in its nominal stance."""
+    _put_message(robot, connect, "reset", {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad})
+
+
+def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
+    import zenoh
+
+    from shared.keys import Keys
+    from shared.messages import MessageError, Push, Reset, encode, from_map
+    from shared.zenoh_settings import ZenohSettings
+
+    cls = {"push": Push, "reset": Reset}[topic]
+    try:
+        msg = from_map({"schema": cls.SCHEMA, "v": cls.VERSION, **fields}, cls)
+    except MessageError as exc:
+        raise click.ClickException(str(exc)) from None
+    keys = Keys(robot)
+    key = {"push": keys.push, "reset": keys.reset}[topic]
+    settings = ZenohSettings(mode="client", connect=(connect,), listen=())
+    session = zenoh.open(settings.to_config())
+    session.put(key, encode(msg))
+    session.close()
+    click.echo(f"sent {json.dumps(fields)} to {key}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+

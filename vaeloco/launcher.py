@@ -1,0 +1,179 @@
+"""``vaeloco up``: a Zenoh router on loopback and each service as its own OS process.
+
+Start order: router, recorder, operator, then the sim last, so that the recorder sees the very
+first state. Each service is awaited through its liveliness token before the next starts. The run
+ends when the sim has simulated ``--duration`` seconds (or on Ctrl-C); then the services stop in
+reverse order with SIGTERM (SIGKILL only for one that ignores it), the recorder last so it keeps
+everything, and the MCAP path is printed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from services.recorder.node import run_file_name
+from shared.keys import Keys
+from shared.zenoh_settings import ZenohSettings
+
+STOP_TIMEOUT_S = 10.0
+
+
+def free_port() -> int:
+    """A TCP port on loopback that is free right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def port_is_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def wait_for_port(port: int, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            if sock.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+
+
+def service_command(service: str, robot: str, *extra: str) -> list[str]:
+    """The ``vaeloco run`` command line of one service (the same one compose runs)."""
+    return [sys.executable, "-m", "vaeloco.cli", "run", service, "--robot", robot, *extra]
+
+
+@dataclass
+class LaunchPlan:
+    """What ``vaeloco up`` starts, in order, with each service's extra arguments."""
+
+    robot: str
+    duration_s: float | None
+    record_dir: Path | None
+    lockstep: bool = False
+    planner: str | None = None
+    services: list[tuple[str, list[str]]] = field(default_factory=list)
+    mcap_path: Path | None = None
+
+    def build(self) -> None:
+        if self.record_dir is not None:
+            self.mcap_path = self.record_dir / run_file_name(self.robot)
+            self.services.append(("recorder", ["--out", str(self.record_dir),
+                                               "--file-name", self.mcap_path.name]))
+        self.services.append(("operator", []))
+        sim_args = ["--lockstep"] if self.lockstep else []
+        if self.duration_s is not None:
+            sim_args += ["--duration", f"{self.duration_s:g}"]
+        self.services.append(("sim", sim_args))
+
+
+class Launcher:
+    def __init__(self, plan: LaunchPlan, port: int, verbose: bool = False) -> None:
+        self.plan = plan
+        self.port = port
+        self.endpoint = f"tcp/127.0.0.1:{port}"
+        self.verbose = verbose
+        self.processes: list[tuple[str, subprocess.Popen]] = []
+        self.keys = Keys(plan.robot)
+        self._env = os.environ | ZenohSettings(connect=(self.endpoint,)).as_env()
+
+    def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
+        stdout = None if self.verbose else subprocess.DEVNULL
+        proc = subprocess.Popen(argv, env=self._env, stdout=stdout, stderr=None,
+                                start_new_session=True)
+        self.processes.append((name, proc))
+        return proc
+
+    def _wait_alive(self, session: zenoh.Session, service: str, proc: subprocess.Popen,
+                    timeout_s: float = 60.0) -> None:
+        key = self.keys.alive(service)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise RuntimeError(f"{service} exited with code {proc.returncode} while starting")
+            if any(reply.ok is not None for reply in session.liveliness().get(key, timeout=0.5)):
+                return
+            time.sleep(0.05)
+        raise TimeoutError(f"{service} did not show its liveliness token within {timeout_s} s")
+
+    @contextlib.contextmanager
+    def running(self) -> Iterator[None]:
+        try:
+            self._spawn("router", [sys.executable, "-m", "vaeloco.cli", "router",
+                                   "--listen", self.endpoint])
+            wait_for_port(self.port, 30.0)
+            settings = ZenohSettings(mode="client", connect=(self.endpoint,), listen=())
+            with contextlib.closing(zenoh.open(settings.to_config())) as session:
+                for service, extra in self.plan.services:
+                    proc = self._spawn(service, service_command(service, self.plan.robot, *extra))
+                    self._wait_alive(session, service, proc)
+                    print(f"  {service} up (pid {proc.pid})", flush=True)
+            yield
+        finally:
+            self.stop()
+
+    def wait_sim(self) -> int:
+        """Block until the sim exits (its duration is over); returns its exit code."""
+        sim = next(proc for name, proc in self.processes if name == "sim")
+        return sim.wait()
+
+    def stop(self) -> None:
+        """SIGTERM in reverse start order (recorder and router last); SIGKILL stragglers."""
+        for name, proc in reversed(self.processes):
+            if proc.poll() is None:
+                if name in ("recorder", "router"):
+                    time.sleep(0.3)  # let in-flight messages reach the recorder
+                proc.send_signal(signal.SIGTERM)
+                try:
+                    proc.wait(timeout=STOP_TIMEOUT_S)
+                except subprocess.TimeoutExpired:
+                    print(f"  {name} ignored SIGTERM for {STOP_TIMEOUT_S} s: killing", flush=True)
+                    proc.kill()
+                    proc.wait()
+        self.processes.clear()
+
+
+def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
+       lockstep: bool = False, verbose: bool = False) -> Path | None:
+    """Run the whole system; returns the MCAP path when recording."""
+    if port == 0:
+        port = free_port()
+    elif not port_is_free(port):
+        raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
+                           "pass --port 0 to pick a free one")
+    plan = LaunchPlan(robot, duration_s, record_dir, lockstep)
+    plan.build()
+    launcher = Launcher(plan, port, verbose)
+    print(f"vaeloco up: {robot}, router on {launcher.endpoint}", flush=True)
+    interrupted = False
+    with launcher.running():
+        what = f"{duration_s:g} s" if duration_s is not None else "until Ctrl-C"
+        print(f"running {what}", flush=True)
+        try:
+            code = launcher.wait_sim()
+            if code != 0:
+                raise RuntimeError(f"sim exited with code {code}")
+        except KeyboardInterrupt:
+            interrupted = True
+    if interrupted:
+        print("interrupted: services stopped", flush=True)
+    if plan.mcap_path is not None:
+        print(f"MCAP: {plan.mcap_path}", flush=True)
+    return plan.mcap_path
