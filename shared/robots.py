@@ -11,12 +11,12 @@ Pinocchio orders its joints LF, LH, RF, RH (URDF tree order); all maps are built
 Frames and conventions:
     world    z up, gravity (0, 0, -9.81) m/s^2, ground plane z = 0.
     base     the URDF ``base`` link frame (x forward, y left, z up).
-    base pose      ``base_pos_world`` (3,) [m], ``base_quat_wxyz`` (4,) orientation of base in world.
+    base pose      ``base_pos_world`` (3,) [m] and ``base_quat_wxyz`` (4,): base in world.
     base twist     ``base_twist_base`` (6,) = (linear [m/s], angular [rad/s]) velocity of the base
                    frame origin, both expressed in the base frame (= pinocchio free-flyer v[0:6]).
     pinocchio q    (pos_world, quat x y z w, joints in pinocchio order)
     MuJoCo qpos    free joint (pos_world, quat w x y z), then joints (MuJoCo order)
-    MuJoCo qvel    free joint (linear velocity in WORLD frame, angular velocity in BASE frame), joints
+    MuJoCo qvel    free joint (linear vel. in WORLD frame, angular vel. in BASE frame), joints
 
 Foot position: the centre of the foot collision sphere. Pinocchio gets an operational frame
 ``<leg>_FOOT_CENTER`` there (child of the URDF ``<leg>_FOOT`` frame), MuJoCo a site of the same
@@ -57,6 +57,7 @@ GROUND_GEOM_NAME = "ground"
 
 GRAVITY_WORLD_MPS2 = np.array([0.0, 0.0, -9.81])
 MAX_TIMESTEP_S = 1e-3
+IMPRATIO = 100.0  # MuJoCo friction-to-normal constraint impedance ratio
 
 # Contact filter: robot geoms collide with anything that has conaffinity bit 1 (the ground and
 # any terrain added later) but never with each other (their own conaffinity is 0).
@@ -154,10 +155,9 @@ def rotation_matrix_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
     )
 
 
-def _foot_sphere_from_urdf(urdf_path: Path, foot_link: str) -> tuple[np.ndarray, float]:
+def _foot_sphere_from_urdf(urdf: ET.Element, foot_link: str) -> tuple[np.ndarray, float]:
     """Centre [m] (in the foot link frame) and radius [m] of the sphere collision of a foot link."""
-    root = ET.parse(urdf_path).getroot()
-    for link in root.iter("link"):
+    for link in urdf.iter("link"):
         if link.get("name") != foot_link:
             continue
         for collision in link.iter("collision"):
@@ -167,7 +167,7 @@ def _foot_sphere_from_urdf(urdf_path: Path, foot_link: str) -> tuple[np.ndarray,
             origin = collision.find("origin")
             xyz = origin.get("xyz", "0 0 0") if origin is not None else "0 0 0"
             return np.array([float(v) for v in xyz.split()]), float(sphere.get("radius"))
-    raise ValueError(f"{urdf_path}: link '{foot_link}' has no sphere collision")
+    raise ValueError(f"URDF link '{foot_link}' has no sphere collision")
 
 
 class Robot:
@@ -200,9 +200,10 @@ class Robot:
         self.torque_limit_nm = spec.torque_limit_nm
 
         model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        urdf = ET.parse(self.urdf_path).getroot()
         centers, radii = [], []
         for foot in URDF_FOOT_FRAME_NAMES:
-            center, radius = _foot_sphere_from_urdf(self.urdf_path, foot)
+            center, radius = _foot_sphere_from_urdf(urdf, foot)
             centers.append(center)
             radii.append(radius)
         if max(radii) - min(radii) > 1e-12 or np.ptp(centers, axis=0).max() > 1e-12:
@@ -212,6 +213,8 @@ class Robot:
 
         foot_frame_ids = []
         for urdf_foot, center_name in zip(URDF_FOOT_FRAME_NAMES, FOOT_CENTER_NAMES, strict=True):
+            if not model.existFrame(urdf_foot):
+                raise ValueError(f"{spec.name}: URDF has no foot frame '{urdf_foot}'")
             foot = model.frames[model.getFrameId(urdf_foot)]
             placement = foot.placement * pin.SE3(np.eye(3), self.foot_center_in_foot_frame_m)
             frame = pin.Frame(
@@ -223,7 +226,7 @@ class Robot:
             )
             foot_frame_ids.append(model.addFrame(frame))
         self.pin_model = model
-        self.foot_frame_ids = np.array(foot_frame_ids)
+        self.foot_frame_ids: tuple[int, ...] = tuple(foot_frame_ids)
         self.mass_kg = float(pin.computeTotalMass(model))
 
         joint_ids = [model.getJointId(name) for name in CANONICAL_JOINT_NAMES]
@@ -258,7 +261,7 @@ class Robot:
         return q_pin
 
     def pin_velocity(self, base_twist_base: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Pinocchio velocity (nv = 18) from the base twist (lin, ang; base frame) and qd [rad/s]."""
+        """Pinocchio velocity (nv = 18) from base twist (lin, ang; base frame) and qd [rad/s]."""
         v_pin = np.zeros(self.pin_model.nv)
         v_pin[0:6] = base_twist_base
         v_pin[self.pin_v_idx] = qd
@@ -282,7 +285,7 @@ class Robot:
         """
         data = self.pin_model.createData()
         pin.framesForwardKinematics(self.pin_model, data, q_pin)
-        return np.array([data.oMf[int(fid)].translation for fid in self.foot_frame_ids])
+        return np.array([data.oMf[fid].translation for fid in self.foot_frame_ids])
 
     def stand_state(self) -> CanonicalState:
         """Nominal standing state: level base at ``base_height_stand_m`` above (0, 0), at rest."""
@@ -307,8 +310,9 @@ class Robot:
         no damping / armature / friction loss / actuator force range, one unlimited ``motor``
         actuator per joint in canonical order (``ctrl`` = joint torque [N*m]; the simulator
         clips), foot sites ``<leg>_FOOT_CENTER``, an infinite ground plane ``ground`` at z = 0
-        whose friction is used for every contact, gravity -9.81 m/s^2 along world z. Robot
-        geoms collide with the ground only (no self-collisions).
+        whose friction is used for every contact, gravity -9.81 m/s^2 along world z, elliptic
+        friction cones with ``impratio`` 100, default (Euler) integrator. Robot geoms collide with
+        the ground only (no self-collisions).
 
         Args:
             timestep_s: integration step [s], 0 < timestep_s <= 1e-3.
@@ -323,6 +327,10 @@ class Robot:
         spec.modelname = self.spec.name
         spec.option.timestep = timestep_s
         spec.option.gravity = GRAVITY_WORLD_MPS2
+        # Elliptic cones with a high impratio (as MuJoCo Menagerie's quadrupeds): without them the
+        # soft contacts let standing feet creep outwards by ~1 cm/s at friction 0.8.
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = IMPRATIO
 
         # Inertias: composite inertia of each moving body from pinocchio, zero on fixed links.
         for body in spec.bodies:
@@ -346,9 +354,8 @@ class Robot:
             i_com = inertia.inertia  # about the centre of mass, joint (= body) frame axes
             body.mass = inertia.mass
             body.ipos = inertia.lever
-            body.fullinertia = [
-                i_com[0, 0], i_com[1, 1], i_com[2, 2], i_com[0, 1], i_com[0, 2], i_com[1, 2]
-            ]
+            # MuJoCo fullinertia = (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
+            body.fullinertia = i_com[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
 
         # Feet: name the sphere and put a site at its centre, in the URDF foot link.
         for foot, geom_name, site_name in zip(
@@ -386,9 +393,7 @@ class Robot:
         )
 
         for name in CANONICAL_JOINT_NAMES:
-            actuator = spec.add_actuator(
-                name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT
-            )
+            actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             actuator.set_to_motor()
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
             actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE

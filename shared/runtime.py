@@ -112,7 +112,7 @@ class ServiceRuntime:
 
     def publisher(self, key: str, express: bool = True, drop: bool = False,
                   count: bool = True) -> Publisher:
-        """A publisher for messages; ``express`` sends at once, ``drop`` sheds load when congested."""
+        """A message publisher; ``express`` sends at once, ``drop`` sheds load when congested."""
         congestion = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
         pub = self.session.declare_publisher(key, express=express, congestion_control=congestion)
         self._declared.append(pub)

@@ -1,4 +1,4 @@
-"""Zenoh adapter of the operator: ``operator/gait/set`` in, ``operator/gait`` out (and queryable)."""
+"""Zenoh adapter of the operator: ``operator/gait/set`` in, ``operator/gait`` out and queryable."""
 
 from __future__ import annotations
 

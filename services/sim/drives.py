@@ -80,7 +80,7 @@ class DriveSupervisor:
         self.mode = DriveMode.COMMAND
 
     def setpoint(self, t_s: float) -> tuple[DriveSetpoint, bool]:
-        """The set-point for the tick starting at ``t_s``; the flag is True when it just went stale."""
+        """Set-point for the tick starting at ``t_s``; the flag is True when it just went stale."""
         went_stale = False
         if self.mode is DriveMode.COMMAND and t_s - self._command_t_s > self.config.stale_after_s:
             self.mode = DriveMode.DAMPING

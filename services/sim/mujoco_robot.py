@@ -38,10 +38,6 @@ class MujocoRobot:
                              f"physics steps of {physics_dt_s} s")
         self.control_dt_s = control_dt_s
         self.model = self.robot.make_mj_model(timestep_s=physics_dt_s, ground_friction=friction)
-        # Elliptic friction cones with a high impratio stop the slow creep of MuJoCo's soft
-        # contacts, so feet that should stick do stick (a standing robot otherwise splays).
-        self.model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        self.model.opt.impratio = 100.0
         self.data = mujoco.MjData(self.model)
         self.idx = mj_indices(self.model)
         self._rng = np.random.default_rng(seed)

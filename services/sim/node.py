@@ -1,9 +1,9 @@
-"""Zenoh adapter of the sim: publishes ``sim/state``, takes ``wbc/command``, ``sim/push``, ``sim/reset``.
+"""Zenoh adapter of the sim: publishes ``sim/state``; takes ``wbc/command``, ``sim/push``, ``reset``.
 
 Two clocks (DESIGN §4):
 
-* real time (default): the sim is the clock. It publishes state k, sleeps until tick k+1, then steps
-  with the latest command it holds (zero-order hold). Command k not there by then is a deadline miss.
+* real time (default): the sim is the clock. It publishes state k, sleeps until tick k+1, then
+  steps with the latest command it holds (zero-order hold). Command k not in by then is a miss.
 * lockstep: after publishing state k the sim waits for command k before stepping, so a run is
   repeatable whatever the load. While no controller's liveliness token is seen it keeps real time
   (the drives hold the robot in freeze), so a lockstep sim never hangs for want of a controller.
@@ -57,6 +57,10 @@ class SimNode:
     # ------------------------------------------------------------------ Zenoh threads
     def _on_command(self, cmd: JointCommand, _key: str) -> None:
         with self._lock:
+            # Refuse here, not only in the core, so a bad command can never shadow good ones.
+            if cmd.k > self.core.k:
+                raise ValueError(f"command for tick {cmd.k} arrived at tick {self.core.k} "
+                                 "(from the future)")
             if self._command is not None and cmd.k < self._command.k:
                 raise ValueError(f"command for tick {cmd.k} after one for {self._command.k}")
             self._command = cmd

@@ -136,7 +136,7 @@ def test_canonical_order_maps_to_same_names_in_both_libraries(name: str) -> None
     for leg, fid, gid, sid in zip(
         LEGS, robot.foot_frame_ids, idx.foot_geom_ids, idx.foot_site_ids, strict=True
     ):
-        assert pin_model.frames[int(fid)].name == f"{leg}_FOOT_CENTER"
+        assert pin_model.frames[fid].name == f"{leg}_FOOT_CENTER"
         assert mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, gid) == f"{leg}_FOOT_SPHERE"
         assert mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, sid) == f"{leg}_FOOT_CENTER"
     assert FOOT_CENTER_NAMES[0] == "LF_FOOT_CENTER" and FOOT_GEOM_NAMES[3] == "RH_FOOT_SPHERE"
@@ -252,7 +252,9 @@ def test_standing_knees_point_inwards(name: str) -> None:
     robot = get_robot(name)
     model = robot.pin_model
     data = model.createData()
-    pin.forwardKinematics(model, data, robot.pin_configuration([0, 0, 0], [1, 0, 0, 0], robot.q_stand))
+    pin.forwardKinematics(
+        model, data, robot.pin_configuration([0, 0, 0], [1, 0, 0, 0], robot.q_stand)
+    )
     for leg in LEGS:
         hip_x = data.oMi[model.getJointId(f"{leg}_HFE")].translation[0]
         knee_x = data.oMi[model.getJointId(f"{leg}_KFE")].translation[0]
@@ -261,19 +263,28 @@ def test_standing_knees_point_inwards(name: str) -> None:
 
 @robot_names
 def test_pd_stand_holds_in_mujoco(name: str) -> None:
-    """A stiff joint PD at q_stand, torques clipped at the limit, keeps the robot up for 0.5 s."""
+    """A stiff joint PD at q_stand (torques clipped at the limit) keeps the robot up for 0.5 s,
+    touching the ground with its feet only, without the feet creeping."""
     robot, model, idx = _setup(name)
     data = mujoco.MjData(model)
     canonical_to_mj(idx, robot.stand_state(), data.qpos, data.qvel)
-    for _ in range(int(0.5 / model.opt.timestep)):
+    feet_xy_m = {}
+    for step in range(int(0.5 / model.opt.timestep) + 1):
+        if step in (int(0.25 / model.opt.timestep), int(0.5 / model.opt.timestep)):
+            feet_xy_m[step] = data.site_xpos[idx.foot_site_ids, :2].copy()
         state = mj_state_to_canonical(idx, data.qpos, data.qvel)
         tau = 200.0 * (robot.q_stand - state.q) - 5.0 * state.qd
-        canonical_to_mj_ctrl(idx, np.clip(tau, -robot.torque_limit_nm, robot.torque_limit_nm), data.ctrl)
+        tau = np.clip(tau, -robot.torque_limit_nm, robot.torque_limit_nm)
+        canonical_to_mj_ctrl(idx, tau, data.ctrl)
         mujoco.mj_step(model, data)
     state = mj_state_to_canonical(idx, data.qpos, data.qvel)
     assert abs(state.base_pos_world[2] - robot.base_height_stand_m) < 0.03
     assert abs(state.base_quat_wxyz[0]) > 0.999
-    assert {int(data.contact.geom[i].max()) for i in range(data.ncon)} <= set(idx.foot_geom_ids)
+    assert data.ncon >= 4
+    touching = set(data.contact.geom[: data.ncon].ravel()) - {idx.ground_geom_id}
+    assert touching <= set(idx.foot_geom_ids)
+    slide_m = np.linalg.norm(np.subtract(*feet_xy_m.values()), axis=1)
+    assert slide_m.max() < 1e-3
 
 
 # ---------------------------------------------------------------------------- (5) sim options
@@ -285,6 +296,7 @@ def test_mj_model_options(name: str) -> None:
     assert model.opt.timestep == 0.0005 <= 1e-3
     np.testing.assert_allclose(model.opt.gravity, [0.0, 0.0, -9.81])
     assert model.geom_friction[idx.ground_geom_id, 0] == 0.8
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == 100.0
     assert model.nu == NUM_JOINTS
     assert not model.actuator_ctrllimited.any() and not model.actuator_forcelimited.any()
     assert not model.jnt_actfrclimited.any()
@@ -306,8 +318,11 @@ def test_contacts_use_ground_friction_and_no_self_collision(name: str) -> None:
     idx = mj_indices(model)
     stand = robot.stand_state()
     sunk = CanonicalState(
-        stand.base_pos_world - [0.0, 0.0, 0.002], stand.base_quat_wxyz, np.zeros(6),
-        stand.q, np.zeros(NUM_JOINTS),
+        stand.base_pos_world - [0.0, 0.0, 0.002],
+        stand.base_quat_wxyz,
+        np.zeros(6),
+        stand.q,
+        np.zeros(NUM_JOINTS),
     )
     data = _mj_forward(model, idx, sunk)
     assert data.ncon == 4
@@ -320,8 +335,10 @@ def test_contacts_use_ground_friction_and_no_self_collision(name: str) -> None:
         assert model.geom_contype[g] & model.geom_conaffinity[ground]  # touches the ground
         for h in robot_geoms:
             assert not model.geom_contype[g] & model.geom_conaffinity[h]  # never itself
-    bodies_with_geoms = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
-                         for b in model.geom_bodyid[robot_geoms]}
+    bodies_with_geoms = {
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
+        for b in model.geom_bodyid[robot_geoms]
+    }
     for leg in LEGS:
         assert {f"{leg}_THIGH", f"{leg}_SHANK"} <= bodies_with_geoms
     assert "base" in bodies_with_geoms
@@ -369,7 +386,7 @@ def test_base_and_foot_velocities_agree(name: str, state: CanonicalState) -> Non
     pin.updateFramePlacements(robot.pin_model, pin_data)
     for leg_i, (fid, sid) in enumerate(zip(robot.foot_frame_ids, idx.foot_site_ids, strict=True)):
         jac_pin = pin.getFrameJacobian(
-            robot.pin_model, pin_data, int(fid), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            robot.pin_model, pin_data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         foot_vel_pin_world = jac_pin[:3] @ v_pin
         jac_mj = np.zeros((3, model.nv))
@@ -386,4 +403,6 @@ def test_base_and_foot_velocities_agree(name: str, state: CanonicalState) -> Non
             mujoco.mj_kinematics(model, fd)
             positions.append(fd.site_xpos[sid].copy())
         foot_vel_fd_world = (positions[1] - positions[0]) / (2 * h_s)
-        np.testing.assert_allclose(foot_vel_fd_world, foot_vel_pin_world, atol=1e-5), leg_i
+        np.testing.assert_allclose(
+            foot_vel_fd_world, foot_vel_pin_world, atol=1e-5, err_msg=LEGS[leg_i]
+        )
