@@ -1,4 +1,4 @@
-"""Key expressions ``vaeloco/<robot>/<service>/<topic>``, the owner service in the key (DESIGN §3)."""
+"""Key expressions `vaeloco/<robot>/<service>/<topic>`: the owner service in the key (DESIGN §3)."""
 
 from __future__ import annotations
 

@@ -144,6 +144,9 @@ class Plan(Message):
     k: int = _int()
     seq: int = _int()
     source: str = _str("vae", "expert", "stand")
+    # What the swing feet track: "feet" = foot_pos_world/foot_vel_world as given; "joints" = the
+    # forward kinematics of q/qd (what the VAE sends, paper §III-B).
+    swing_reference: str = _str("feet", "joints")
     base_pos_world: np.ndarray = _array(ANY, 3)  # m
     base_quat_world: np.ndarray = _array(ANY, 4, low=-1.0, high=1.0)  # w x y z
     base_twist_base: np.ndarray = _array(ANY, 6)  # m/s, rad/s, base frame

@@ -1,4 +1,4 @@
-"""Zenoh adapter of the sim: publishes ``sim/state``; takes ``wbc/command``, ``sim/push``, ``reset``.
+"""Zenoh adapter of the sim: publishes `sim/state`; takes `wbc/command`, `sim/push`, `sim/reset`.
 
 Two clocks (DESIGN §4):
 
