@@ -92,12 +92,17 @@ def corrupt(cls: type[Message], obj: dict, how: str, rng: np.random.Generator) -
     return obj
 
 
-def bad_payloads(cls: type[Message], seed: int = 0) -> list[bytes]:
-    """Malformed msgpack and JSON plus every applicable contract violation of ``cls``."""
+def bad_payloads(cls: type[Message], seed: int = 0, partial: bool = False) -> list[bytes]:
+    """Malformed msgpack and JSON plus every applicable contract violation of ``cls``.
+
+    ``partial``: the key takes partial updates, so a missing field is no violation there.
+    """
     rng = np.random.default_rng(seed)
     payloads = [b"", b"\xc1\xff\x00", b"not msgpack at all", b'{"json": ', b"[1, 2, 3]",
                 msgpack.packb([1, 2, 3]), msgpack.packb({"schema": cls.SCHEMA})]
     for how in CORRUPTIONS:
+        if partial and how == "missing_field":
+            continue
         bad = corrupt(cls, to_map(valid_message(cls, rng)), how, rng)
         if bad:
             payloads.append(msgpack.packb(bad, use_bin_type=True))
