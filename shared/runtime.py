@@ -16,6 +16,7 @@ from __future__ import annotations
 import collections
 import logging
 import signal
+import struct
 import threading
 import time
 from collections.abc import Callable
@@ -193,24 +194,38 @@ class ServiceRuntime:
 
 
 class Publisher:
-    """A Zenoh publisher that encodes messages and counts what it sends."""
+    """A Zenoh publisher that encodes messages, stamps their send time and counts them.
+
+    Every sample carries its send time (int64 ns since the epoch) as an 8-byte attachment, so
+    any subscriber on the same clock can measure one-way latency with :func:`send_time_ns`.
+    """
 
     def __init__(self, pub: zenoh.Publisher, counters: Counters | None) -> None:
         self._pub = pub
         self._counters = counters
 
     def put(self, msg: Message) -> None:
-        self._pub.put(encode(msg))
-        if self._counters is not None:
-            self._counters.add("msgs_out")
+        self.put_bytes(encode(msg))
 
     def put_bytes(self, payload: bytes) -> None:
-        self._pub.put(payload)
+        self._pub.put(payload, attachment=_SEND_TIME.pack(time.time_ns()))
         if self._counters is not None:
             self._counters.add("msgs_out")
 
     def undeclare(self) -> None:
         self._pub.undeclare()
+
+
+_SEND_TIME = struct.Struct("<q")
+
+
+def send_time_ns(sample: zenoh.Sample) -> int | None:
+    """The send time a vaeloco publisher attached to ``sample`` (ns since the epoch), if any."""
+    attachment = sample.attachment
+    if attachment is None:
+        return None
+    raw = attachment.to_bytes()
+    return _SEND_TIME.unpack(raw)[0] if len(raw) == _SEND_TIME.size else None
 
 
 def configure_logging(level: str = "INFO") -> None:

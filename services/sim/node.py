@@ -53,6 +53,10 @@ class SimNode:
         runtime.subscribe(keys.reset, Reset, self._on_event)
         self._alive_sub = runtime.session.liveliness().declare_subscriber(
             keys.alive("wbc"), self._on_controller_liveliness, history=True)
+        if config.lockstep:  # give a controller that is already up the time to be seen
+            with self._lock:
+                self._lock.wait_for(lambda: self._controller_alive,
+                                    timeout=config.lockstep_timeout_s)
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_command(self, cmd: JointCommand, _key: str) -> None:

@@ -1,0 +1,40 @@
+# vaeloco over Docker: the eclipse/zenoh router and one container per service, each running the
+# same `vaeloco run <service>` command that `vaeloco up` starts as a local process.
+#   docker compose up --build          # ANYmal B; VAELOCO_ROBOT=anymal_c docker compose up for C
+#   zenoh --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
+#   curl -X PUT -d '{"swing_s": 0.3}' http://127.0.0.1:8000/vaeloco/anymal_b/operator/gait/set
+name: vaeloco
+
+x-vaeloco: &vaeloco
+  build: .
+  image: vaeloco:latest
+  restart: unless-stopped
+  depends_on: [router]
+  environment:
+    VAELOCO_ZENOH_MODE: client  # every container talks through the router
+    VAELOCO_ZENOH_CONNECT: tcp/router:7447
+    MUJOCO_GL: osmesa
+
+services:
+  router:
+    image: eclipse/zenoh:1.10.2
+    command: ["--rest-http-port", "8000"]
+    ports:
+      - "7447:7447"
+      - "8000:8000"
+
+  recorder:
+    <<: *vaeloco
+    command: ["vaeloco", "run", "recorder", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--out", "/runs"]
+    volumes:
+      - ./runs:/runs
+    stop_grace_period: 10s  # SIGTERM finishes the MCAP file
+
+  operator:
+    <<: *vaeloco
+    command: ["vaeloco", "run", "operator", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
+
+  sim:
+    <<: *vaeloco
+    depends_on: [router, recorder]
+    command: ["vaeloco", "run", "sim", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]

@@ -1,0 +1,224 @@
+"""The whole-body QP: joint accelerations and stance-foot forces, solved with proxsuite (dense).
+
+Decision variables y = [qdd_j (12, pinocchio joint order), lambda (3 per stance foot, world)].
+The 6 unactuated rows of the floating-base dynamics, M_b qdd + h_b = J_cb^T lambda, are
+eliminated exactly: qdd_b = M_bb^-1 (J_cb^T lambda - h_b - M_bj qdd_j), so qdd = Z y + z0 and the
+equations of motion hold to machine precision instead of to the solver tolerance. Joint torques
+are the affine expression tau = M_j qdd + h_j - J_cj^T lambda = T y + t0.
+
+Hard constraints:
+    stance feet do not accelerate   J_c qdd + Jdot_c v = -kd v_c        (equality)
+    torque limits                   |T y + t0| <= tau_max - margin       (inequality)
+    friction pyramid                |f_x|, |f_y| <= mu f_z               (inequality, world axes)
+    unilateral, bounded normal      f_min <= f_z <= f_max_i              (inequality)
+Swing feet have no force variables (zero force).
+
+Formulations (``WbcConfig.formulation``):
+    weighted    one QP: sum of weighted task residuals + posture + force regularisation.
+    hierarchy   level 1: base + swing-foot tasks; level 2: posture + force regularisation
+                with the level-1 task accelerations fixed as equalities (strict priority).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from services.wbc.config import WbcConfig
+from services.wbc.model import NUM_LEGS, NV, WholeBodyModel
+
+NJ = 12  # actuated joints
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_LEVEL1_REGULARISATION = 1e-6  # makes level 1 strictly convex; relative to task weights ~1e2
+
+
+@dataclass(frozen=True)
+class TaskTargets:
+    """What the tasks ask of qdd this tick (pinocchio convention, see ``tasks``)."""
+
+    base_acc: np.ndarray  # (6,) target of qdd[0:6]
+    swing_acc: dict[int, np.ndarray]  # leg -> (3,) target of J_f qdd (world, Jdot v removed)
+    posture_acc: np.ndarray  # (12,) target of qdd[6:18], pinocchio joint order
+    force_ref_world: np.ndarray  # (3 * n_stance,) regularisation target of lambda [N]
+    max_normal_force_n: np.ndarray  # (n_stance,) upper bound of each stance foot's f_z [N]
+
+
+@dataclass(frozen=True)
+class QpResult:
+    """Solution (or failure) of one tick's QP."""
+
+    ok: bool
+    status: str  # proxsuite status name, or why the solution was rejected
+    qdd: np.ndarray  # (18,) pinocchio convention
+    forces_world: np.ndarray  # (4, 3) N; zero rows for swing feet
+    tau_pin_nm: np.ndarray  # (12,) joint torques, pinocchio joint order
+    iterations: int
+
+
+class _Slot:
+    """One proxsuite QP object of fixed dimensions, reused and warm-started."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, config: WbcConfig) -> None:
+        self.qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
+        settings = self.qp.settings
+        settings.eps_abs = config.eps_abs
+        settings.eps_rel = 0.0
+        settings.max_iter = config.max_iter
+        settings.verbose = False
+        settings.compute_timings = False
+        settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        self.initialised = False
+
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, b: np.ndarray, C: np.ndarray,
+              lo: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, str, int]:
+        qp = self.qp
+        if self.initialised:
+            qp.update(H, g, A, b, C, lo, up, update_preconditioner=True)
+        else:
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.init(H, g, A, b, C, lo, up)
+        qp.solve()
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        info = qp.results.info
+        x = qp.results.x
+        ok = info.status == _SOLVED and bool(np.isfinite(x).all())
+        self.initialised = ok  # a failed solve leaves junk to warm-start from: start cold
+        return x.copy(), info.status.name, int(info.iter)
+
+
+def _friction_block(n_stance: int, mu: float) -> np.ndarray:
+    """(5 n_c, 3 n_c) rows per foot: f_x - mu f_z, f_x + mu f_z, f_y - mu f_z, f_y + mu f_z, f_z."""
+    block = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu],
+                      [0.0, 0.0, 1.0]])
+    out = np.zeros((5 * n_stance, 3 * n_stance))
+    for i in range(n_stance):
+        out[5 * i:5 * i + 5, 3 * i:3 * i + 3] = block
+    return out
+
+
+class _Problem:
+    """Preallocated matrices of one contact set; rebuilt in place every tick."""
+
+    def __init__(self, stance_legs: tuple[int, ...], config: WbcConfig) -> None:
+        self.stance_legs = stance_legs
+        self.swing_legs = tuple(leg for leg in range(NUM_LEGS) if leg not in stance_legs)
+        nc = len(stance_legs)
+        self.nc = nc
+        self.n = NJ + 3 * nc
+        self.n_in = NJ + 5 * nc
+        self.Z = np.zeros((NV, self.n))
+        self.Z[6:, 0:NJ] = np.eye(NJ)
+        self.z0 = np.zeros(NV)
+        self.C = np.zeros((self.n_in, self.n))
+        self.C[NJ:, NJ:] = _friction_block(nc, config.friction_mu)
+        self.lo = np.zeros(self.n_in)
+        self.up = np.zeros(self.n_in)
+        pyramid_lo = np.array([-np.inf, 0.0, -np.inf, 0.0])
+        pyramid_up = np.array([0.0, np.inf, 0.0, np.inf])
+        for i in range(nc):
+            row = NJ + 5 * i
+            self.lo[row:row + 4] = pyramid_lo
+            self.up[row:row + 4] = pyramid_up
+            self.lo[row + 4] = config.min_normal_force_n
+        self.weighted = _Slot(self.n, 3 * nc, self.n_in, config)
+        n_task = 6 + 3 * len(self.swing_legs)
+        self.level1 = _Slot(self.n, 3 * nc, self.n_in, config)
+        self.level2 = _Slot(self.n, 3 * nc + n_task, self.n_in, config)
+
+
+class WholeBodyQp:
+    """Builds and solves the tick's QP for the stance set the plan asks for."""
+
+    def __init__(self, config: WbcConfig, torque_limit_nm: float) -> None:
+        self.config = config
+        self.torque_limit_nm = torque_limit_nm
+        self._problems: dict[tuple[int, ...], _Problem] = {}
+
+    def problem(self, stance: np.ndarray) -> _Problem:
+        legs = tuple(int(leg) for leg in np.flatnonzero(stance))
+        prob = self._problems.get(legs)
+        if prob is None:
+            prob = _Problem(legs, self.config)
+            self._problems[legs] = prob
+        return prob
+
+    def solve(self, model: WholeBodyModel, stance: np.ndarray, targets: TaskTargets) -> QpResult:
+        cfg = self.config
+        w = cfg.weights
+        prob = self.problem(stance)
+        nc, n = prob.nc, prob.n
+        M, h, v = model.mass_matrix, model.nonlinear, model.v_pin
+
+        # --- eliminate the floating-base dynamics: qdd = Z y + z0
+        Jc = model.foot_jacobian_world[list(prob.stance_legs)].reshape(3 * nc, NV)
+        M_bb_inv = np.linalg.inv(M[0:6, 0:6])
+        Z, z0 = prob.Z, prob.z0
+        Z[0:6, 0:NJ] = -M_bb_inv @ M[0:6, 6:]
+        Z[0:6, NJ:] = M_bb_inv @ Jc[:, 0:6].T
+        z0[0:6] = -M_bb_inv @ h[0:6]
+
+        # --- torques tau = T y + t0 (pinocchio joint order)
+        T = M[6:, :] @ Z
+        T[:, NJ:] -= Jc[:, 6:].T
+        t0 = M[6:, 0:6] @ z0[0:6] + h[6:]
+        C, lo, up = prob.C, prob.lo, prob.up
+        C[0:NJ] = T
+        limit = max(self.torque_limit_nm - cfg.torque_margin_nm, 0.0)
+        lo[0:NJ] = -limit - t0
+        up[0:NJ] = limit - t0
+        up[NJ + 4::5] = np.maximum(targets.max_normal_force_n, cfg.min_normal_force_n)
+
+        # --- stance feet do not accelerate (with drift damping)
+        A_eq = Jc @ Z
+        v_c = Jc @ v
+        bias_c = model.foot_bias_acc_world[list(prob.stance_legs)].reshape(3 * nc)
+        b_eq = -bias_c - cfg.gains.contact_drift_kd * v_c - Jc[:, 0:6] @ z0[0:6]
+
+        # --- tasks as weighted rows  sqrt(w) (A y - b)
+        rows = [np.sqrt(w.base_linear) * Z[0:3], np.sqrt(w.base_angular) * Z[3:6]]
+        rhs = [np.sqrt(w.base_linear) * (targets.base_acc[0:3] - z0[0:3]),
+               np.sqrt(w.base_angular) * (targets.base_acc[3:6] - z0[3:6])]
+        for leg in prob.swing_legs:
+            J_f = model.foot_jacobian_world[leg]
+            rows.append(np.sqrt(w.swing_foot) * (J_f @ Z))
+            rhs.append(np.sqrt(w.swing_foot) * (targets.swing_acc[leg] - J_f[:, 0:6] @ z0[0:6]))
+        A_task = np.vstack(rows)
+        b_task = np.concatenate(rhs)
+
+        # --- regularisation: posture (qdd_j = y[0:12]) and forces (lambda = y[12:])
+        H_reg = np.zeros((n, n))
+        g_reg = np.zeros(n)
+        H_reg[np.arange(NJ), np.arange(NJ)] = w.posture
+        g_reg[0:NJ] = -w.posture * targets.posture_acc
+        force_idx = np.arange(NJ, n)
+        H_reg[force_idx, force_idx] = w.force
+        g_reg[NJ:] = -w.force * targets.force_ref_world
+
+        H_task = A_task.T @ A_task
+        g_task = -A_task.T @ b_task
+        if cfg.formulation == "weighted":
+            y, status, iters = prob.weighted.solve(H_task + H_reg, g_task + g_reg, A_eq, b_eq,
+                                                   C, lo, up)
+        else:
+            eps = _LEVEL1_REGULARISATION
+            y1, status, iters = prob.level1.solve(H_task + eps * H_reg, g_task + eps * g_reg,
+                                                  A_eq, b_eq, C, lo, up)
+            if status == "PROXQP_SOLVED":
+                A_eq2 = np.vstack([A_eq, A_task])
+                b_eq2 = np.concatenate([b_eq, A_task @ y1])
+                y, status, iters2 = prob.level2.solve(H_reg, g_reg, A_eq2, b_eq2, C, lo, up)
+                iters += iters2
+            else:
+                y = y1
+
+        ok = status == "PROXQP_SOLVED" and bool(np.isfinite(y).all())
+        qdd = Z @ y + z0
+        tau = T @ y + t0
+        forces = np.zeros((NUM_LEGS, 3))
+        forces[list(prob.stance_legs)] = y[NJ:].reshape(nc, 3)
+        if not ok and status == "PROXQP_SOLVED":
+            status = "non-finite solution"
+        return QpResult(ok=ok, status=status, qdd=qdd, forces_world=forces, tau_pin_nm=tau,
+                        iterations=iters)

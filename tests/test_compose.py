@@ -1,0 +1,61 @@
+"""compose.yaml, checked statically (no Docker engine here): it parses, its services are the
+launcher's, and each command is one the `vaeloco` CLI accepts."""
+
+import re
+from pathlib import Path
+
+import click
+import pytest
+import yaml
+
+from vaeloco.cli import main
+from vaeloco.launcher import LaunchPlan
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def compose() -> dict:
+    return yaml.safe_load((ROOT / "compose.yaml").read_text())
+
+
+def interpolate(token: str) -> str:
+    """Docker compose's ${VAR:-default} with the default."""
+    return re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", token)
+
+
+def launcher_services() -> list[str]:
+    plan = LaunchPlan("anymal_b", duration_s=10.0, record_dir=Path("runs"))
+    plan.build()
+    return [name for name, _ in plan.services]
+
+
+def test_compose_runs_the_launchers_services_behind_a_zenoh_router():
+    services = compose()["services"]
+    assert services["router"]["image"].startswith("eclipse/zenoh")
+    assert "7447:7447" in services["router"]["ports"]
+    assert "8000:8000" in services["router"]["ports"]
+    assert sorted(set(services) - {"router"}) == sorted(launcher_services())
+
+
+@pytest.mark.parametrize("service", launcher_services())
+def test_each_container_runs_the_same_cli_command(service):
+    spec = compose()["services"][service]
+    command = [interpolate(t) for t in spec["command"]]
+    assert command[:5] == ["vaeloco", "run", service, "--robot", "anymal_b"]
+    # The CLI parses it exactly as `vaeloco run` does for the launcher (no unknown options).
+    ctx = main.make_context("vaeloco", command[1:2], resilient_parsing=False)
+    run = main.get_command(ctx, "run")
+    run.make_context("run", command[2:], parent=ctx)
+    assert spec["environment"]["VAELOCO_ZENOH_CONNECT"] == "tcp/router:7447"
+
+
+def test_a_wrong_command_would_be_caught():
+    ctx = main.make_context("vaeloco", ["run"])
+    with pytest.raises(click.UsageError):
+        main.get_command(ctx, "run").make_context("run", ["sim", "--no-such-flag"], parent=ctx)
+
+
+def test_dockerfile_installs_the_project_and_pins_torch():
+    text = (ROOT / "Dockerfile").read_text()
+    assert "torch==2.13.0" in text and "pip install ." in text
+    assert "libosmesa6" in text
