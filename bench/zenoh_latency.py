@@ -57,17 +57,30 @@ def measure(robot: str, seconds: float) -> dict:
             "lost": expected - len(set(ks)), "payload_bytes": int(np.median(sizes))}
 
 
+def scheduler_jitter(ticks: int = 2000) -> dict:
+    """How late a plain 2.5 ms sleep wakes up on this machine: the floor under every p99 here."""
+    late_s = np.empty(ticks)
+    for i in range(ticks):
+        t0 = time.perf_counter()
+        time.sleep(0.0025)
+        late_s[i] = time.perf_counter() - t0 - 0.0025
+    return percentiles_ms(late_s)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--robot", default="anymal_b")
     args = parser.parse_args()
-    result = measure(args.robot, args.seconds)
+    jitter = scheduler_jitter()
+    result = measure(args.robot, args.seconds) | {"sleep_overshoot": jitter}
     lat = result["latency"]
     print(f"sim/state one-way latency over {result['received']} samples "
           f"({result['payload_bytes']} B): p50 {1e3 * lat['p50_ms']:.0f} µs, "
           f"p99 {1e3 * lat['p99_ms']:.0f} µs, max {1e3 * lat['max_ms']:.0f} µs; "
           f"lost {result['lost']} of {result['expected']}")
+    print(f"baseline: a 2.5 ms sleep overshoots by p50 {1e3 * jitter['p50_ms']:.0f} µs, "
+          f"p99 {1e3 * jitter['p99_ms']:.0f} µs, max {1e3 * jitter['max_ms']:.0f} µs")
     save("zenoh_latency", result)
 
 
