@@ -84,18 +84,21 @@ def router(listen: str) -> None:
 @click.option("--connect", default=None,
               help="Zenoh endpoints, comma separated (default: $VAELOCO_ZENOH_CONNECT or "
                    "tcp/127.0.0.1:7447).")
+@click.option("--listen", default=None,
+              help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
+                   "tcp/127.0.0.1:0 for a peer).")
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
         seed: int, out_dir: Path, file_name: str | None, zenoh_mode: str | None,
-        connect: str | None) -> None:
+        connect: str | None, listen: str | None) -> None:
     """Run one service alone (what each compose container runs)."""
     import os
 
-    from shared.zenoh_settings import ENV_CONNECT, ENV_MODE
+    from shared.zenoh_settings import ENV_CONNECT, ENV_LISTEN, ENV_MODE
 
-    if zenoh_mode:
-        os.environ[ENV_MODE] = zenoh_mode
-    if connect:
-        os.environ[ENV_CONNECT] = connect
+    # The flags become the environment the service's runtime reads (flags win over it).
+    for env, value in ((ENV_MODE, zenoh_mode), (ENV_CONNECT, connect), (ENV_LISTEN, listen)):
+        if value:
+            os.environ[env] = value
     if service == "sim":
         if not 0.0 < friction <= 5.0:
             raise click.BadParameter("must be in (0, 5]", param_hint="--friction")

@@ -7,7 +7,8 @@ moment it captures the feet's world positions and the base pose. From there:
     sway     lateral offset (in the captured heading frame) and yaw, A sin(2 pi f t), with the
              amplitude faded in over ``settle_s`` (default amplitudes 0);
     lift     if ``lift_leg`` is set: from ``lift_start_s`` the base shifts its centre of mass over
-             the centroid of the three other feet (``shift_duration_s``), then the foot rises
+             the centroid of the three other feet (``support_shift_fraction`` of the way,
+             over ``shift_duration_s``), then the foot rises
              ``lift_height_m`` (``rise_duration_s``) and stays up; with ``lift_hold_s`` set it is
              lowered again after that time and the base shifts back.
 
@@ -48,6 +49,9 @@ class StandPlannerConfig:
     shift_duration_s: float = 1.5
     rise_duration_s: float = 1.0
     lift_hold_s: float | None = None  # None: keep the foot up
+    # How far (0..1) the CoM moves from the middle of the four feet towards the centroid of the
+    # three support feet; 1 over-stretches the far leg of ANYmal C (its knee straightens).
+    support_shift_fraction: float = 0.6
     horizon: int = HORIZON
     gait: GaitParams = field(default_factory=GaitParams)  # amplitude 0: standing
 
@@ -140,12 +144,13 @@ class StandPlanner:
         self._com_offset_base = pin.centerOfMass(self.model, self.data, q_pin)
 
     def _support_shift_world(self) -> np.ndarray:
-        """Base xy offset that puts the CoM over the centroid of the three support feet."""
+        """Base xy offset moving the CoM towards the centroid of the three support feet."""
         support = [leg for leg in range(4) if leg != self.lift_index]
         centroid = self.feet_world0[support, 0:2].mean(axis=0)
         c, s = math.cos(self.yaw0_rad), math.sin(self.yaw0_rad)
         com_offset_world = np.array([[c, -s], [s, c]]) @ self._com_offset_base[0:2]
-        return centroid - (self.base_pos_world0[0:2] + com_offset_world)
+        full = centroid - (self.base_pos_world0[0:2] + com_offset_world)
+        return self.config.support_shift_fraction * full
 
     def _lift_profile(self, t: float) -> tuple[float, float, float, float, bool]:
         """(shift fraction, its rate, foot rise [m], rise rate [m/s], lifted foot in contact)."""

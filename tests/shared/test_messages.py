@@ -58,13 +58,17 @@ def test_json_form_matches_its_schema_shape(cls):
         assert isinstance(obj[name], python_type), name
 
 
-@pytest.mark.parametrize("cls", MESSAGE_TYPES, ids=lambda c: c.SCHEMA)
-@pytest.mark.parametrize("how", CORRUPTIONS)
+def applicable_corruptions() -> list[tuple[type[Message], str]]:
+    rng = np.random.default_rng(2)
+    return [(cls, how) for cls in MESSAGE_TYPES for how in CORRUPTIONS
+            if corrupt(cls, to_map(valid_message(cls, rng)), how, rng)]
+
+
+@pytest.mark.parametrize(("cls", "how"), applicable_corruptions(),
+                         ids=lambda p: p if isinstance(p, str) else p.SCHEMA)
 def test_contract_violations_are_rejected_with_a_reason(cls, how):
     rng = np.random.default_rng(2)
     bad = corrupt(cls, to_map(valid_message(cls, rng)), how, rng)
-    if not bad:
-        pytest.skip(f"{cls.SCHEMA} has no field that '{how}' applies to")
     with pytest.raises(MessageError) as excinfo:
         decode(msgpack.packb(bad, use_bin_type=True), cls)
     assert str(excinfo.value)
