@@ -34,7 +34,15 @@ services:
     <<: *vaeloco
     command: ["vaeloco", "run", "operator", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
 
+  wbc:
+    <<: *vaeloco
+    command: ["vaeloco", "run", "wbc", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
+
+  planner:
+    <<: *vaeloco
+    command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "stand"]
+
   sim:
     <<: *vaeloco
-    depends_on: [router, recorder]
+    depends_on: [router, recorder, wbc, planner]
     command: ["vaeloco", "run", "sim", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]

@@ -23,10 +23,26 @@ def interpolate(token: str) -> str:
     return re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", token)
 
 
-def launcher_services() -> list[str]:
+RUN_SPECIFIC = {"--duration", "--file-name", "--out"}  # per run (launcher) or per volume (compose)
+
+
+def launcher_args() -> dict[str, list[str]]:
     plan = LaunchPlan("anymal_b", duration_s=10.0, record_dir=Path("runs"))
     plan.build()
-    return [name for name, _ in plan.services]
+    return dict(plan.services)
+
+
+def launcher_services() -> list[str]:
+    return list(launcher_args())
+
+
+def options(args: list[str]) -> dict[str, str]:
+    pairs = {}
+    for i, token in enumerate(args):
+        if token.startswith("--"):
+            value = args[i + 1] if i + 1 < len(args) and not args[i + 1].startswith("--") else ""
+            pairs[token] = value
+    return {k: v for k, v in pairs.items() if k not in RUN_SPECIFIC}
 
 
 def test_compose_runs_the_launchers_services_behind_a_zenoh_router():
@@ -42,6 +58,7 @@ def test_each_container_runs_the_same_cli_command(service):
     spec = compose()["services"][service]
     command = [interpolate(t) for t in spec["command"]]
     assert command[:5] == ["vaeloco", "run", service, "--robot", "anymal_b"]
+    assert options(command[5:]) == options(launcher_args()[service])
     # The CLI parses it exactly as `vaeloco run` does for the launcher (no unknown options).
     ctx = main.make_context("vaeloco", command[1:2], resilient_parsing=False)
     run = main.get_command(ctx, "run")

@@ -11,7 +11,8 @@ import click
 from shared.robots import ROBOT_NAMES
 from shared.runtime import configure_logging
 
-RUNNABLE_SERVICES = ("sim", "operator", "recorder")  # the others join as their issues land
+RUNNABLE_SERVICES = ("sim", "planner", "wbc", "operator", "recorder")  # monitor: a later issue
+PLANNERS = ("stand", "none")  # "none": no planner and no WBC, the drives hold the freeze pose
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
 
@@ -33,16 +34,19 @@ def main(log_level: str) -> None:
 @click.option("--port", type=int, default=7447, show_default=True,
               help="Router port on 127.0.0.1 (0: pick a free one).")
 @click.option("--lockstep", is_flag=True, help="Sim waits for each command (repeatable runs).")
+@click.option("--planner", type=click.Choice(PLANNERS), default="stand", show_default=True,
+              help="Plan source; 'none' runs neither planner nor WBC (freeze drives).")
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
-       verbose: bool) -> None:
+       planner: str, verbose: bool) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path."""
     from vaeloco.launcher import up as launch
 
     if duration is not None and duration <= 0:
         raise click.BadParameter("must be positive", param_hint="--duration")
     try:
-        launch(robot, duration, record_dir, port, lockstep=lockstep, verbose=verbose)
+        launch(robot, duration, record_dir, port, lockstep=lockstep,
+               planner=None if planner == "none" else planner, verbose=verbose)
     except (RuntimeError, TimeoutError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -72,13 +76,24 @@ def router(listen: str) -> None:
 @click.argument("service", type=click.Choice(RUNNABLE_SERVICES))
 @robot_option
 @click.option("--duration", type=float, default=None, help="sim: seconds of robot time to run.")
-@click.option("--lockstep", is_flag=True, help="sim: wait for each command before stepping.")
+@click.option("--lockstep", is_flag=True,
+              help="sim: wait for each command; wbc: wait for each tick's plan.")
 @click.option("--friction", type=float, default=0.8, show_default=True,
               help="sim: ground friction coefficient.")
 @click.option("--seed", type=int, default=0, show_default=True, help="sim: random seed.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("runs"), show_default=True, help="recorder: output folder.")
 @click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
+@click.option("--planner-mode", type=click.Choice(["stand"]), default="stand",
+              show_default=True, help="planner: which plan source.")
+@click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
+              help="planner stand: lateral sway amplitude, m.")
+@click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
+              help="planner stand: yaw sway amplitude, rad.")
+@click.option("--sway-hz", type=click.FloatRange(0.01, 2.0), default=0.5, show_default=True,
+              help="planner stand: sway frequency, Hz.")
+@click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
+              help="planner stand: stand on three legs, lifting this foot 10 cm.")
 @click.option("--mode", "zenoh_mode", type=click.Choice(["peer", "client"]), default=None,
               help="Zenoh mode (default: $VAELOCO_ZENOH_MODE or peer).")
 @click.option("--connect", default=None,
@@ -88,7 +103,8 @@ def router(listen: str) -> None:
               help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
                    "tcp/127.0.0.1:0 for a peer).")
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
-        seed: int, out_dir: Path, file_name: str | None, zenoh_mode: str | None,
+        seed: int, out_dir: Path, file_name: str | None, planner_mode: str, sway_lateral: float,
+        sway_yaw: float, sway_hz: float, lift_leg: str | None, zenoh_mode: str | None,
         connect: str | None, listen: str | None) -> None:
     """Run one service alone (what each compose container runs)."""
     import os
@@ -105,6 +121,17 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
         from services.sim.node import main as sim_main
 
         sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed)
+    elif service == "planner":
+        from services.planner.node import main as planner_main
+        from services.planner.stand import StandPlannerConfig
+
+        planner_main(robot, planner_mode, StandPlannerConfig(
+            sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
+            lift_leg=lift_leg))
+    elif service == "wbc":
+        from services.wbc.node import main as wbc_main
+
+        wbc_main(robot, lockstep=lockstep)
     elif service == "operator":
         from services.operator.node import main as operator_main
 

@@ -1,10 +1,10 @@
 """``vaeloco up``: a Zenoh router on loopback and each service as its own OS process.
 
-Start order: router, recorder, operator, then the sim last, so that the recorder sees the very
-first state. Each service is awaited through its liveliness token before the next starts. The run
-ends when the sim has simulated ``--duration`` seconds (or on Ctrl-C); then the services stop in
-reverse order with SIGTERM (SIGKILL only for one that ignores it), the recorder last so it keeps
-everything, and the MCAP path is printed.
+Start order: router, recorder, operator, wbc, planner, then the sim last, so that the recorder
+sees the very first state. Each service is awaited through its liveliness token before the next
+starts. The run ends when the sim has simulated ``--duration`` seconds (or on Ctrl-C); then the
+services stop in reverse order with SIGTERM (SIGKILL only for one that ignores it), the recorder
+last so it keeps everything, and the MCAP path is printed.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class LaunchPlan:
     duration_s: float | None
     record_dir: Path | None
     lockstep: bool = False
-    planner: str | None = None
+    planner: str | None = "stand"  # None: no planner, no WBC (the drives hold the freeze pose)
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -78,7 +78,11 @@ class LaunchPlan:
             self.services.append(("recorder", ["--out", str(self.record_dir),
                                                "--file-name", self.mcap_path.name]))
         self.services.append(("operator", []))
-        sim_args = ["--lockstep"] if self.lockstep else []
+        lockstep_args = ["--lockstep"] if self.lockstep else []
+        if self.planner is not None:
+            self.services.append(("wbc", list(lockstep_args)))
+            self.services.append(("planner", ["--planner-mode", self.planner]))
+        sim_args = list(lockstep_args)
         if self.duration_s is not None:
             sim_args += ["--duration", f"{self.duration_s:g}"]
         self.services.append(("sim", sim_args))
@@ -151,14 +155,15 @@ class Launcher:
 
 
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
-       lockstep: bool = False, verbose: bool = False) -> Path | None:
+       lockstep: bool = False, planner: str | None = "stand",
+       verbose: bool = False) -> Path | None:
     """Run the whole system; returns the MCAP path when recording."""
     if port == 0:
         port = free_port()
     elif not port_is_free(port):
         raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
                            "pass --port 0 to pick a free one")
-    plan = LaunchPlan(robot, duration_s, record_dir, lockstep)
+    plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     print(f"vaeloco up: {robot}, router on {launcher.endpoint}", flush=True)

@@ -12,6 +12,9 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from shared.episodes import Episode, EpisodeRecorder
+from shared.messages import RobotState, from_map
+
 
 @dataclass
 class ChannelSummary:
@@ -123,3 +126,14 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
             truncated, reason = True, f"{type(exc).__name__}: {exc}"
         writer.finish()
     return RecoveryReport(count, len(new_channel), truncated, reason)
+
+
+def load_states(path: str | Path, topic: str) -> Episode:
+    """The RobotState stream of ``topic`` in a vaeloco MCAP log, as episode arrays."""
+    recorder = EpisodeRecorder()
+    with open(path, "rb") as stream:
+        for _, _, message in make_reader(stream).iter_messages(topics=[topic]):
+            obj = json.loads(message.data)
+            recorder.add(from_map({"schema": RobotState.SCHEMA, "v": RobotState.VERSION, **obj},
+                                  RobotState))
+    return recorder.episode(source=str(path), topic=topic)

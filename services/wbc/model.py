@@ -19,6 +19,17 @@ NV = 18  # 6 base + 12 joints
 NUM_LEGS = 4
 
 
+def rotation_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
+    """R_world_base (3, 3) of a quaternion w x y z (normalised first); 3x faster than numpy."""
+    w, x, y, z = quat_wxyz
+    return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~20 us on these sizes)."""
+    return pin.skew(a) @ b
+
+
 class WholeBodyModel:
     """M, h, foot Jacobians, Jdot*v and foot positions/velocities of the current state."""
 

@@ -30,7 +30,8 @@ from services.wbc.config import WbcConfig
 from services.wbc.model import NUM_LEGS, NV, WholeBodyModel
 
 NJ = 12  # actuated joints
-_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+InitialGuess = proxsuite.proxqp.InitialGuess
+_SOLVED_NAME = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED.name
 _LEVEL1_REGULARISATION = 1e-6  # makes level 1 strictly convex; relative to task weights ~1e2
 
 
@@ -68,24 +69,39 @@ class _Slot:
         settings.max_iter = config.max_iter
         settings.verbose = False
         settings.compute_timings = False
-        settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self.initialised = False
 
     def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, b: np.ndarray, C: np.ndarray,
               lo: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, str, int]:
-        qp = self.qp
+        """Warm-started solve; on failure one cold retry (fresh preconditioner) before giving up.
+
+        The warm path keeps the preconditioner of the last cold start (recomputing it costs
+        ~120 us of a ~160 us solve); a slot serves one contact set, whose problems vary slowly.
+        """
+        iters_warm = 0
         if self.initialised:
-            qp.update(H, g, A, b, C, lo, up, update_preconditioner=True)
-        else:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            qp.init(H, g, A, b, C, lo, up)
+            self.qp.update(H, g, A, b, C, lo, up, update_preconditioner=False)
+            x, status, iters_warm = self._run()
+            if status == _SOLVED_NAME:
+                return x, status, iters_warm
+        self._init(H, g, A, b, C, lo, up)
+        x, status, iters = self._run()
+        self.initialised = status == _SOLVED_NAME  # a failed solve is no warm start
+        return x, status, iters_warm + iters
+
+    def _init(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, b: np.ndarray, C: np.ndarray,
+              lo: np.ndarray, up: np.ndarray) -> None:
+        self.qp.settings.initial_guess = InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+        self.qp.init(H, g, A, b, C, lo, up)
+
+    def _run(self) -> tuple[np.ndarray, str, int]:
+        qp = self.qp
         qp.solve()
-        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.settings.initial_guess = InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         info = qp.results.info
         x = qp.results.x
-        ok = info.status == _SOLVED and bool(np.isfinite(x).all())
-        self.initialised = ok  # a failed solve leaves junk to warm-start from: start cold
-        return x.copy(), info.status.name, int(info.iter)
+        status = info.status.name if bool(np.isfinite(x).all()) else "non-finite solution"
+        return x.copy(), status, int(info.iter)
 
 
 def _friction_block(n_stance: int, mu: float) -> np.ndarray:
@@ -122,6 +138,11 @@ class _Problem:
             self.lo[row:row + 4] = pyramid_lo
             self.up[row:row + 4] = pyramid_up
             self.lo[row + 4] = config.min_normal_force_n
+        self.stance_index = np.array(stance_legs, dtype=int)
+        # Constant Hessian of the regularisation: posture on qdd_j = y[0:12], force on y[12:].
+        self.H_reg = np.zeros((self.n, self.n))
+        self.H_reg[np.arange(NJ), np.arange(NJ)] = config.weights.posture
+        self.H_reg[np.arange(NJ, self.n), np.arange(NJ, self.n)] = config.weights.force
         self.weighted = _Slot(self.n, 3 * nc, self.n_in, config)
         n_task = 6 + 3 * len(self.swing_legs)
         self.level1 = _Slot(self.n, 3 * nc, self.n_in, config)
@@ -152,7 +173,7 @@ class WholeBodyQp:
         M, h, v = model.mass_matrix, model.nonlinear, model.v_pin
 
         # --- eliminate the floating-base dynamics: qdd = Z y + z0
-        Jc = model.foot_jacobian_world[list(prob.stance_legs)].reshape(3 * nc, NV)
+        Jc = model.foot_jacobian_world[prob.stance_index].reshape(3 * nc, NV)
         M_bb_inv = np.linalg.inv(M[0:6, 0:6])
         Z, z0 = prob.Z, prob.z0
         Z[0:6, 0:NJ] = -M_bb_inv @ M[0:6, 6:]
@@ -173,7 +194,7 @@ class WholeBodyQp:
         # --- stance feet do not accelerate (with drift damping)
         A_eq = Jc @ Z
         v_c = Jc @ v
-        bias_c = model.foot_bias_acc_world[list(prob.stance_legs)].reshape(3 * nc)
+        bias_c = model.foot_bias_acc_world[prob.stance_index].reshape(3 * nc)
         b_eq = -bias_c - cfg.gains.contact_drift_kd * v_c - Jc[:, 0:6] @ z0[0:6]
 
         # --- tasks as weighted rows  sqrt(w) (A y - b)
@@ -188,12 +209,9 @@ class WholeBodyQp:
         b_task = np.concatenate(rhs)
 
         # --- regularisation: posture (qdd_j = y[0:12]) and forces (lambda = y[12:])
-        H_reg = np.zeros((n, n))
-        g_reg = np.zeros(n)
-        H_reg[np.arange(NJ), np.arange(NJ)] = w.posture
+        H_reg = prob.H_reg
+        g_reg = np.empty(n)
         g_reg[0:NJ] = -w.posture * targets.posture_acc
-        force_idx = np.arange(NJ, n)
-        H_reg[force_idx, force_idx] = w.force
         g_reg[NJ:] = -w.force * targets.force_ref_world
 
         H_task = A_task.T @ A_task
@@ -205,7 +223,7 @@ class WholeBodyQp:
             eps = _LEVEL1_REGULARISATION
             y1, status, iters = prob.level1.solve(H_task + eps * H_reg, g_task + eps * g_reg,
                                                   A_eq, b_eq, C, lo, up)
-            if status == "PROXQP_SOLVED":
+            if status == _SOLVED_NAME:
                 A_eq2 = np.vstack([A_eq, A_task])
                 b_eq2 = np.concatenate([b_eq, A_task @ y1])
                 y, status, iters2 = prob.level2.solve(H_reg, g_reg, A_eq2, b_eq2, C, lo, up)
@@ -213,12 +231,10 @@ class WholeBodyQp:
             else:
                 y = y1
 
-        ok = status == "PROXQP_SOLVED" and bool(np.isfinite(y).all())
+        ok = status == _SOLVED_NAME and bool(np.isfinite(y).all())
         qdd = Z @ y + z0
         tau = T @ y + t0
         forces = np.zeros((NUM_LEGS, 3))
-        forces[list(prob.stance_legs)] = y[NJ:].reshape(nc, 3)
-        if not ok and status == "PROXQP_SOLVED":
-            status = "non-finite solution"
+        forces[prob.stance_index] = y[NJ:].reshape(nc, 3)
         return QpResult(ok=ok, status=status, qdd=qdd, forces_world=forces, tau_pin_nm=tau,
                         iterations=iters)

@@ -10,9 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.wbc.model import PlanKinematics
+from services.wbc.model import PlanKinematics, rotation_from_quat_wxyz
 from shared.messages import Plan
-from shared.robots import rotation_matrix_from_quat_wxyz
 
 NEVER = 1 << 30  # "no lift-off within the horizon"
 
@@ -52,7 +51,7 @@ def _rate(values: np.ndarray, a: int, b: int, rate_hz: float) -> np.ndarray:
 
 
 def _world_twist(plan: Plan, row: int) -> tuple[np.ndarray, np.ndarray]:
-    rot = rotation_matrix_from_quat_wxyz(plan.base_quat_world[row])
+    rot = rotation_from_quat_wxyz(plan.base_quat_world[row])
     twist = plan.base_twist_base[row]
     return rot @ twist[0:3], rot @ twist[3:6]
 
@@ -63,7 +62,7 @@ def sample_plan(plan: Plan, k: int, rate_hz: float,
     horizon = plan.base_pos_world.shape[0]
     row = min(max(k - plan.k, 0), horizon - 1)
     a, b = _difference_rows(horizon, row)
-    rot = rotation_matrix_from_quat_wxyz(plan.base_quat_world[row])
+    rot = rotation_from_quat_wxyz(plan.base_quat_world[row])
     lin_vel, ang_vel = _world_twist(plan, row)
     if a == b:
         lin_acc = np.zeros(3)
@@ -90,11 +89,8 @@ def sample_plan(plan: Plan, k: int, rate_hz: float,
 
     contact = plan.contact[row:] > 0.5
     stance = contact[0]
-    ticks_to_liftoff = np.full(4, NEVER, dtype=int)
-    for leg in np.flatnonzero(stance):
-        swing_rows = np.flatnonzero(~contact[:, leg])
-        if swing_rows.size:
-            ticks_to_liftoff[leg] = int(swing_rows[0])
+    swing = ~contact
+    ticks_to_liftoff = np.where(stance & swing.any(axis=0), swing.argmax(axis=0), NEVER)
 
     return TickReference(
         row=row, base_pos_world=plan.base_pos_world[row], rot_world_base=rot,

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from services.wbc.config import TaskGains
-from services.wbc.model import WholeBodyModel
+from services.wbc.model import WholeBodyModel, cross3
 from services.wbc.reference import TickReference
 
 
@@ -37,7 +37,7 @@ def base_acceleration_des(model: WholeBodyModel, ref: TickReference,
                      + np.multiply(gains.base_rot_kp, rot_error_world)
                      + np.multiply(gains.base_rot_kd, ref.base_ang_vel_world - w_world))
     out = np.empty(6)
-    out[0:3] = rot.T @ acc_world - np.cross(w_base, v_lin_base)
+    out[0:3] = rot.T @ acc_world - cross3(w_base, v_lin_base)
     out[3:6] = rot.T @ ang_acc_world
     return out
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from services.recorder.log_tools import recover, summarize
+from services.recorder.log_tools import load_states, recover, summarize
 from services.recorder.mcap_log import RAW_SCHEMA, McapLogWriter
 from shared.messages import GaitParams, RobotState, encode
 
@@ -78,3 +78,12 @@ def test_recover_keeps_everything_but_the_unfinished_chunk(tmp_path):
     assert summary.count == report.messages
     assert 4000 - summary.count < 400  # lost less than the last second
     assert summary.sequence_gaps == 0
+
+
+def test_states_load_back_as_episode_arrays(tmp_path):
+    path = tmp_path / "run.mcap"
+    write_states(path, 50).close()
+    episode = load_states(path, KEY)
+    assert episode.ticks == 50
+    np.testing.assert_allclose(episode["q"][:, 0], 0.01 * np.arange(50))
+    np.testing.assert_array_equal(episode["k"], np.arange(50))

@@ -1,0 +1,82 @@
+"""Zenoh adapter of the whole-body controller: ``sim/state`` + ``planner/plan`` → ``wbc/command``.
+
+One command per state, computed as soon as the state arrives. The plan's arrival is stamped with
+the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
+lockstep the WBC also waits (bounded) for the plan of the same tick, so runs repeat exactly. No
+state for ``STATE_TIMEOUT_S`` makes it command damping and say so; a ``sim/reset`` clears it.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from services.wbc.config import WbcConfig
+from services.wbc.core import WbcCore
+from shared.mailbox import Mailbox
+from shared.messages import Plan, Reset, RobotState
+from shared.runtime import ServiceRuntime
+
+log = logging.getLogger("vaeloco.wbc")
+STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trusting its estimate
+LOCKSTEP_PLAN_WAIT_S = 1.0
+
+
+class WbcNode:
+    def __init__(self, runtime: ServiceRuntime, core: WbcCore, lockstep: bool = False) -> None:
+        self.runtime = runtime
+        self.core = core
+        self.lockstep = lockstep
+        keys = runtime.keys
+        self._states: Mailbox[RobotState] = Mailbox()
+        self._plans: Mailbox[tuple[Plan, float]] = Mailbox()
+        self._reset = threading.Event()
+        self._command_pub = runtime.publisher(keys.command, express=True)
+        runtime.subscribe(keys.state, RobotState, self._on_state)
+        runtime.subscribe(keys.plan, Plan, self._on_plan)
+        runtime.subscribe(keys.reset, Reset, lambda _msg, _key: self._reset.set())
+
+    def _on_state(self, state: RobotState, _key: str) -> None:
+        self._states.put(state)
+
+    def _on_plan(self, plan: Plan, _key: str) -> None:
+        latest = self._states.peek()
+        self._plans.put((plan, latest.t if latest is not None else 0.0))
+
+    def run(self) -> None:
+        runtime = self.runtime
+        last_state: RobotState | None = None
+        state_stale_reported = False
+        while runtime.running:
+            state = self._states.take(timeout_s=STATE_TIMEOUT_S)
+            if self._reset.is_set():
+                self._reset.clear()
+                self.core.reset()
+                log.info("sim reset: controller state cleared")
+            if state is None:
+                if last_state is not None and not state_stale_reported:
+                    runtime.report_error(runtime.keys.state,
+                                         f"no state for {1e3 * STATE_TIMEOUT_S:.0f} ms after tick "
+                                         f"{last_state.k}: commanding damping")
+                    self._command_pub.put(self.core.damping_command(last_state.k))
+                    runtime.mode = "damping"
+                    state_stale_reported = True
+                continue
+            state_stale_reported = False
+            last_state = state
+            if self.lockstep:
+                self._plans.wait_for(lambda item, k=state.k: item[0].k >= k,
+                                     timeout_s=LOCKSTEP_PLAN_WAIT_S)
+            latest = self._plans.peek()
+            plan, received_t_s = latest if latest is not None else (None, None)
+            out = self.core.step(state, plan, received_t_s)
+            self._command_pub.put(out.command)
+            runtime.timer.record(out.solve_time_s)
+            runtime.mode = str(out.status)
+            if out.error:
+                runtime.report_error(runtime.keys.command, out.error)
+
+
+def main(robot: str, lockstep: bool = False) -> None:
+    with ServiceRuntime("wbc", robot) as runtime:
+        WbcNode(runtime, WbcCore(WbcConfig(robot=robot)), lockstep=lockstep).run()
