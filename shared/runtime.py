@@ -1,7 +1,7 @@
 """The service runtime every Zenoh adapter uses.
 
 It owns the session and gives each service the same behaviour: a liveliness token
-``<service>/alive``, a 1 Hz ``<service>/stats`` heartbeat (loop p50/p99/max, deadline misses,
+``<service>/alive`` (declared by :meth:`ServiceRuntime.ready` once the service listens), a 1 Hz ``<service>/stats`` heartbeat (loop p50/p99/max, deadline misses,
 messages in/out/rejected), an ``<service>/error`` key on which every rejected message is explained,
 and a clean shutdown on SIGINT and SIGTERM.
 
@@ -96,11 +96,17 @@ class ServiceRuntime:
         self._declared: list[Any] = []
         self._error_pub = self.publisher(self.keys.error(service), express=False, count=False)
         self._stats_pub = self.publisher(self.keys.stats(service), express=False, count=False)
-        self._token = self.session.liveliness().declare_token(self.keys.alive(service))
+        self._token: zenoh.LivelinessToken | None = None
         self._stats_thread = threading.Thread(target=self._stats_loop, name="stats", daemon=True)
         self._stats_thread.start()
         log.info("%s up for %s (zenoh %s, connect %s)", service, robot, self.settings.mode,
                  ",".join(self.settings.connect))
+
+    def ready(self) -> None:
+        """Declare the liveliness token: call once the service's subscriptions are in place, so
+        that whoever waits for the token (the launcher, a test) can rely on being heard."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(self.keys.alive(self.service))
 
     # ----------------------------------------------------------------------------------------
     def _on_signal(self, signum: int, _frame: Any) -> None:
@@ -178,7 +184,8 @@ class ServiceRuntime:
         self.stop_event.set()
         self._stats_thread.join(timeout=2.0)
         try:
-            self._token.undeclare()
+            if self._token is not None:
+                self._token.undeclare()
             for entity in reversed(self._declared):
                 entity.undeclare()
         except zenoh.ZError:

@@ -197,12 +197,65 @@ def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str) -> N
     _put_message(robot, connect, "reset", {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad})
 
 
-def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
+@main.group()
+def gait() -> None:
+    """Set or read the gait parameters through the operator."""
+
+
+@gait.command("set")
+@robot_option
+@click.option("--swing", "swing_s", type=float, default=None, help="Swing duration, s.")
+@click.option("--stance", "stance_s", type=float, default=None, help="Full-support time, s.")
+@click.option("--amplitude", type=float, default=None, help="Drive-signal amplitude (0: stand).")
+@click.option("--vx", type=float, default=None, help="Forward velocity, m/s (base frame).")
+@click.option("--vy", type=float, default=None, help="Lateral velocity, m/s (base frame).")
+@click.option("--wz", type=float, default=None, help="Yaw rate, rad/s.")
+@click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
+def gait_set(robot: str, connect: str, **fields: float | None) -> None:
+    """Send a partial update (only the options given), e.g. --swing 0.2 --vx 0.3."""
+    from shared.keys import Keys
+    from shared.messages import GaitParams, MessageError, decode_patch
+
+    update = {name: value for name, value in fields.items() if value is not None}
+    payload = json.dumps(update).encode()
+    try:
+        decode_patch(payload, GaitParams)  # the operator checks again; fail early and clearly
+    except MessageError as exc:
+        raise click.ClickException(str(exc)) from None
+    with _session(connect) as session:
+        session.put(Keys(robot).gait_set, payload)
+    click.echo(f"sent {payload.decode()}")
+
+
+@gait.command("get")
+@robot_option
+@click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
+def gait_get(robot: str, connect: str) -> None:
+    """Print the effective gait parameters (a query to the operator)."""
+    from shared.keys import Keys
+    from shared.messages import GaitParams, decode, to_json_obj
+
+    with _session(connect) as session:
+        replies = [r for r in session.get(Keys(robot).gait, timeout=2.0) if r.ok is not None]
+    if not replies:
+        raise click.ClickException("no operator answered (is the system up?)")
+    click.echo(json.dumps(to_json_obj(decode(replies[0].ok.payload.to_bytes(), GaitParams))))
+
+
+def _session(connect: str):
+    import contextlib
+
     import zenoh
 
+    from shared.zenoh_settings import ZenohSettings
+
+    settings = ZenohSettings(mode="client", connect=(connect,), listen=())
+    return contextlib.closing(zenoh.open(settings.to_config()))
+
+
+def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
     from shared.keys import Keys
     from shared.messages import MessageError, Push, Reset, encode, from_map
-    from shared.zenoh_settings import ZenohSettings
 
     cls = {"push": Push, "reset": Reset}[topic]
     try:
@@ -211,10 +264,8 @@ def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
         raise click.ClickException(str(exc)) from None
     keys = Keys(robot)
     key = {"push": keys.push, "reset": keys.reset}[topic]
-    settings = ZenohSettings(mode="client", connect=(connect,), listen=())
-    session = zenoh.open(settings.to_config())
-    session.put(key, encode(msg))
-    session.close()
+    with _session(connect) as session:
+        session.put(key, encode(msg))
     click.echo(f"sent {json.dumps(fields)} to {key}")
 
 

@@ -1,20 +1,77 @@
-"""Operator core: validates partial gait updates and keeps the effective GaitParams. No I/O."""
+"""Operator core: the one writer of the effective gait parameters. No I/O.
+
+Requests (partial GaitParams) set a *target*; each tick the *effective* parameters move towards it
+no faster than :class:`RateLimits` allow, so no step in a request reaches the robot as a step. A
+monitor override patches the swing duration for a while and then expires by itself. A bad request
+is rejected whole and changes nothing.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
-from shared.messages import GaitParams, decode_patch
+from shared.messages import GaitOverride, GaitParams, decode_patch
+
+
+@dataclass(frozen=True)
+class RateLimits:
+    """Largest change per second of each effective parameter (ours)."""
+
+    swing_s: float = 2.0  # s/s: 312.5 → 125 ms in ~0.1 s, within one footstep (paper §V-E)
+    stance_s: float = 1.0  # s/s
+    amplitude: float = 5.0  # 1/s
+    vx: float = 0.5  # m/s²
+    vy: float = 0.5  # m/s²
+    wz: float = 1.0  # rad/s²
+
+
+def _approach(current: float, target: float, max_step: float) -> float:
+    return current + max(-max_step, min(max_step, target - current))
 
 
 class OperatorCore:
-    """Holds the effective gait; a request is applied whole or rejected whole."""
+    """Target and effective gait, rate limits and the monitor's temporary override."""
 
-    def __init__(self, initial: GaitParams | None = None) -> None:
-        self.gait = initial or GaitParams()
+    def __init__(self, initial: GaitParams | None = None, limits: RateLimits | None = None,
+                 max_amplitude: float | None = None) -> None:
+        self.target = initial or GaitParams()
+        self.gait = self.target  # effective
+        self.limits = limits or RateLimits()
+        self.max_amplitude = max_amplitude  # a model's calibrated maximum, when one is known
+        self._override: GaitOverride | None = None
+        self._override_until_s = 0.0
 
     def apply_request(self, payload: bytes) -> GaitParams:
-        """Apply a partial update (JSON or msgpack); raises MessageError and changes nothing."""
+        """Set a new target from a partial update (JSON or msgpack); raises MessageError (a
+        ValueError) and changes nothing if any field is bad. Returns the new target."""
         fields = decode_patch(payload, GaitParams)
-        self.gait = dataclasses.replace(self.gait, **fields)
-        return self.gait
+        amplitude = fields.get("amplitude")
+        if self.max_amplitude is not None and amplitude is not None \
+                and amplitude > self.max_amplitude:
+            raise ValueError(f"field 'amplitude' {amplitude} above the model's calibrated maximum "
+                             f"{self.max_amplitude}")
+        self.target = dataclasses.replace(self.target, **fields)
+        return self.target
+
+    def apply_override(self, override: GaitOverride, now_s: float) -> None:
+        self._override = override
+        self._override_until_s = now_s + override.expiry_s
+
+    def override_active(self, now_s: float) -> bool:
+        return self._override is not None and now_s < self._override_until_s
+
+    def tick(self, now_s: float, dt_s: float) -> bool:
+        """Advance the effective gait by ``dt_s``; True if it changed."""
+        goal = self.target
+        if self.override_active(now_s):
+            goal = dataclasses.replace(goal, swing_s=self._override.swing_s)
+        elif self._override is not None:
+            self._override = None  # expired
+        changes = {name: _approach(getattr(self.gait, name), getattr(goal, name),
+                                   getattr(self.limits, name) * dt_s)
+                   for name in GaitParams.field_specs()}
+        new = GaitParams(**changes)
+        changed = any(getattr(new, n) != getattr(self.gait, n) for n in changes)
+        self.gait = new
+        return changed

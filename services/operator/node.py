@@ -1,28 +1,35 @@
-"""Zenoh adapter of the operator: ``operator/gait/set`` in, ``operator/gait`` out and queryable."""
+"""Zenoh adapter of the operator: ``operator/gait/set`` and ``monitor/override`` in,
+``operator/gait`` out (on every change, and to queries: ``vaeloco gait get``)."""
 
 from __future__ import annotations
 
 import threading
+import time
 
 import zenoh
 
 from services.operator.core import OperatorCore
-from shared.messages import encode
+from shared.messages import GaitOverride, encode
 from shared.runtime import ServiceRuntime
+
+TICK_S = 0.02  # 50 Hz: how often the effective gait moves towards its target
 
 
 def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> None:
-    """Serve until stopped. The effective gait is re-published on every change and answered to
-    queries on the same key, so a late joiner gets it with one ``get``."""
+    """Serve until stopped. A late joiner gets the effective gait with one query."""
     core = core or OperatorCore()
     keys = runtime.keys
     gait_pub = runtime.publisher(keys.gait, express=False)
     lock = threading.Lock()
+    started = time.monotonic()
 
     def on_request(payload: bytes, _key: str) -> None:
         with lock:
-            gait = core.apply_request(payload)
-        gait_pub.put(gait)
+            core.apply_request(payload)
+
+    def on_override(override: GaitOverride, _key: str) -> None:
+        with lock:
+            core.apply_override(override, time.monotonic() - started)
 
     def on_query(query: zenoh.Query) -> None:
         with lock:
@@ -30,11 +37,23 @@ def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> N
         query.reply(keys.gait, payload)
 
     runtime.subscribe(keys.gait_set, None, on_request)
+    runtime.subscribe(keys.override, GaitOverride, on_override)
     queryable = runtime.session.declare_queryable(keys.gait, on_query)
     runtime.mode = "serving"
     gait_pub.put(core.gait)
+    runtime.ready()
+    next_tick = time.monotonic()
     try:
-        runtime.wait()
+        while runtime.running:
+            next_tick += TICK_S
+            runtime.stop_event.wait(max(0.0, next_tick - time.monotonic()))
+            t0 = time.perf_counter()
+            with lock:
+                changed = core.tick(time.monotonic() - started, TICK_S)
+                gait = core.gait
+            if changed:
+                gait_pub.put(gait)
+            runtime.timer.record(time.perf_counter() - t0)
     finally:
         queryable.undeclare()
 

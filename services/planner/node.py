@@ -25,6 +25,7 @@ def run_planner(runtime: ServiceRuntime, planner: StandPlanner) -> None:
     plan_pub = runtime.publisher(keys.plan, express=True)
     runtime.subscribe(keys.state, RobotState, lambda state, _key: states.put(state))
     runtime.mode = "stand"
+    runtime.ready()
     while runtime.running:
         state = states.take(timeout_s=0.1)
         if state is None:

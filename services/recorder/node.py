@@ -38,6 +38,7 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
 
     subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
     runtime.mode = "recording"
+    runtime.ready()
     log.info("recording %s to %s", runtime.keys.all, path)
     last_flush = time.monotonic()
 

@@ -117,6 +117,7 @@ class SimNode:
         max_ticks = (None if self.config.duration_s is None
                      else round(self.config.duration_s * self.config.sim.control_rate_hz))
         runtime.mode = core.mode.value
+        runtime.ready()
         self._state_pub.put(core.state)
         next_tick_s = time.monotonic() + dt_s
         while runtime.running and (max_ticks is None or core.k < max_ticks):

@@ -2,7 +2,8 @@
 
 One command per state, computed as soon as the state arrives. The plan's arrival is stamped with
 the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
-lockstep the WBC also waits (bounded) for the plan of the same tick, so runs repeat exactly. No
+lockstep the WBC also waits (bounded) for the plan of the same tick while a planner is alive, so
+runs repeat exactly. No
 state for ``STATE_TIMEOUT_S`` makes it command damping and say so; a ``sim/reset`` clears it.
 """
 
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import logging
 import threading
+
+import zenoh
 
 from services.wbc.config import WbcConfig
 from services.wbc.core import WbcCore
@@ -35,6 +38,15 @@ class WbcNode:
         runtime.subscribe(keys.state, RobotState, self._on_state)
         runtime.subscribe(keys.plan, Plan, self._on_plan)
         runtime.subscribe(keys.reset, Reset, lambda _msg, _key: self._reset.set())
+        self._planner_alive = threading.Event()
+        self._alive_sub = runtime.session.liveliness().declare_subscriber(
+            keys.alive("planner"), self._on_planner_liveliness, history=True)
+
+    def _on_planner_liveliness(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._planner_alive.set()
+        else:
+            self._planner_alive.clear()
 
     def _on_state(self, state: RobotState, _key: str) -> None:
         self._states.put(state)
@@ -45,6 +57,7 @@ class WbcNode:
 
     def run(self) -> None:
         runtime = self.runtime
+        runtime.ready()
         last_state: RobotState | None = None
         state_stale_reported = False
         while runtime.running:
@@ -64,7 +77,7 @@ class WbcNode:
                 continue
             state_stale_reported = False
             last_state = state
-            if self.lockstep:
+            if self.lockstep and self._planner_alive.is_set():  # a dead planner is not waited on
                 self._plans.wait_for(lambda item, k=state.k: item[0].k >= k,
                                      timeout_s=LOCKSTEP_PLAN_WAIT_S)
             latest = self._plans.peek()

@@ -21,6 +21,7 @@ Formulations (``WbcConfig.formulation``):
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,15 +156,14 @@ class WholeBodyQp:
     def __init__(self, config: WbcConfig, torque_limit_nm: float) -> None:
         self.config = config
         self.torque_limit_nm = torque_limit_nm
-        self._problems: dict[tuple[int, ...], _Problem] = {}
+        self.level2_failures = 0  # hierarchy: ticks that fell back to the level-1 solution
+        # Every contact set up front (16 of them): no allocation in the control loop.
+        self._problems: dict[tuple[int, ...], _Problem] = {
+            legs: _Problem(legs, config)
+            for n in range(NUM_LEGS + 1) for legs in itertools.combinations(range(NUM_LEGS), n)}
 
     def problem(self, stance: np.ndarray) -> _Problem:
-        legs = tuple(int(leg) for leg in np.flatnonzero(stance))
-        prob = self._problems.get(legs)
-        if prob is None:
-            prob = _Problem(legs, self.config)
-            self._problems[legs] = prob
-        return prob
+        return self._problems[tuple(int(leg) for leg in np.flatnonzero(stance))]
 
     def solve(self, model: WholeBodyModel, stance: np.ndarray, targets: TaskTargets) -> QpResult:
         cfg = self.config
@@ -216,6 +216,12 @@ class WholeBodyQp:
 
         H_task = A_task.T @ A_task
         g_task = -A_task.T @ b_task
+        checksum = H_task.sum() + g_task.sum() + g_reg.sum() + A_eq.sum() + b_eq.sum() + C.sum()
+        if not (np.isfinite(checksum) and not np.isnan(lo).any() and not np.isnan(up).any()):
+            # NaN would cost the solver its full iteration budget (~1 s) and give NaN anyway.
+            return QpResult(ok=False, status="non-finite QP data (state or plan)",
+                            qdd=np.zeros(NV), forces_world=np.zeros((NUM_LEGS, 3)),
+                            tau_pin_nm=np.zeros(NJ), iterations=0)
         if cfg.formulation == "weighted":
             y, status, iters = prob.weighted.solve(H_task + H_reg, g_task + g_reg, A_eq, b_eq,
                                                    C, lo, up)
@@ -223,13 +229,17 @@ class WholeBodyQp:
             eps = _LEVEL1_REGULARISATION
             y1, status, iters = prob.level1.solve(H_task + eps * H_reg, g_task + eps * g_reg,
                                                   A_eq, b_eq, C, lo, up)
+            y = y1
             if status == _SOLVED_NAME:
+                # Level 2 may fail where level 1's optimum lies on an active inequality (the fixed
+                # task values leave no interior); level 1 alone is then still a valid solution.
                 A_eq2 = np.vstack([A_eq, A_task])
                 b_eq2 = np.concatenate([b_eq, A_task @ y1])
-                y, status, iters2 = prob.level2.solve(H_reg, g_reg, A_eq2, b_eq2, C, lo, up)
+                y2, status2, iters2 = prob.level2.solve(H_reg, g_reg, A_eq2, b_eq2, C, lo, up)
                 iters += iters2
-            else:
-                y = y1
+                self.level2_failures += status2 != _SOLVED_NAME
+                if status2 == _SOLVED_NAME:
+                    y = y2
 
         ok = status == _SOLVED_NAME and bool(np.isfinite(y).all())
         qdd = Z @ y + z0

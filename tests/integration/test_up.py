@@ -13,10 +13,11 @@ DURATION_S = 10
 
 
 def test_up_records_every_channel_without_loss(tmp_path):
+    """Sim, recorder and operator only: the robot stands in freeze mode (real time)."""
     out = subprocess.run(
         [sys.executable, "-m", "vaeloco.cli", "--log-level", "WARNING", "up", "--robot",
          "anymal_b", "--duration", str(DURATION_S), "--record", str(tmp_path), "--port",
-         str(free_port())], capture_output=True, text=True, timeout=180)
+         str(free_port()), "--planner", "none"], capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stderr[-3000:]
     match = re.search(r"^MCAP: (.+)$", out.stdout, re.MULTILINE)
     assert match, out.stdout

@@ -5,17 +5,53 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.operator.core import OperatorCore
-from shared.messages import GaitParams, MessageError
+from services.operator.core import OperatorCore, RateLimits
+from shared.messages import GaitOverride, GaitParams, MessageError
+
+
+def settle(core: OperatorCore, seconds: float, now_s: float = 0.0, dt_s: float = 0.02) -> float:
+    for _ in range(round(seconds / dt_s)):
+        now_s += dt_s
+        core.tick(now_s, dt_s)
+    return now_s
 
 
 def test_partial_updates_change_only_their_fields():
     core = OperatorCore()
-    gait = core.apply_request(b'{"swing_s": 0.25, "vx": 0.3}')
-    assert gait.swing_s == 0.25 and gait.vx == 0.3
-    assert gait.stance_s == GaitParams().stance_s
+    target = core.apply_request(b'{"swing_s": 0.25, "vx": 0.3}')
+    assert target.swing_s == 0.25 and target.vx == 0.3
+    assert target.stance_s == GaitParams().stance_s
     core.apply_request(msgpack.packb({"amplitude": 1.5}))
-    assert core.gait.amplitude == 1.5 and core.gait.swing_s == 0.25
+    settle(core, 3.0)
+    assert core.gait.amplitude == 1.5 and core.gait.swing_s == 0.25 and core.gait.vx == 0.3
+
+
+def test_effective_gait_ramps_no_faster_than_the_limits():
+    core = OperatorCore(limits=RateLimits(vx=0.5))
+    core.apply_request(b'{"vx": 1.0}')
+    values = []
+    for i in range(1, 151):
+        core.tick(0.02 * i, 0.02)
+        values.append(core.gait.vx)
+    steps = [b - a for a, b in zip([0.0] + values, values, strict=False)]
+    assert max(steps) <= 0.5 * 0.02 + 1e-12
+    assert values[-1] == 1.0 and values[49] == pytest.approx(0.5)
+
+
+def test_override_patches_swing_then_expires():
+    core = OperatorCore(GaitParams(swing_s=0.25))
+    core.apply_override(GaitOverride(seq=0, swing_s=0.125, expiry_s=1.5), now_s=0.0)
+    now = settle(core, 1.0)
+    assert core.gait.swing_s == 0.125
+    settle(core, 1.0, now)
+    assert core.gait.swing_s == 0.25 and not core.override_active(2.0)
+
+
+def test_amplitude_above_the_models_maximum_is_refused():
+    core = OperatorCore(max_amplitude=2.0)
+    with pytest.raises(ValueError, match="calibrated maximum"):
+        core.apply_request(b'{"amplitude": 2.5}')
+    assert core.target.amplitude == 0.0
 
 
 @settings(max_examples=200, deadline=None)
@@ -24,15 +60,15 @@ def test_partial_updates_change_only_their_fields():
                        min_size=1, max_size=4))
 def test_a_bad_request_is_rejected_whole_and_changes_nothing(fields):
     core = OperatorCore()
-    before = core.gait
+    before = core.target
     payload = msgpack.packb(fields)
     ranges = GaitParams.field_specs()
     valid = all(name in ranges and isinstance(v, float) and math.isfinite(v)
                 and ranges[name].low <= v <= ranges[name].high for name, v in fields.items())
     if valid:
         core.apply_request(payload)
-        assert all(getattr(core.gait, n) == v for n, v in fields.items())
+        assert all(getattr(core.target, n) == v for n, v in fields.items())
     else:
         with pytest.raises(MessageError):
             core.apply_request(payload)
-        assert core.gait is before
+        assert core.target is before

@@ -1,0 +1,55 @@
+"""The operator over Zenoh: `zenoh put` (zenoh-cli), `vaeloco gait set/get`, late joiners."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from shared.keys import Keys
+from shared.messages import GaitParams, decode
+from tests.helpers import client_session, loopback_system, wait_alive
+
+ZENOH_CLI = str(Path(sys.executable).with_name("zenoh"))
+
+
+def gait_now(session, keys) -> GaitParams:
+    reply = next(r for r in session.get(keys.gait, timeout=2.0) if r.ok is not None)
+    return decode(reply.ok.payload.to_bytes(), GaitParams)
+
+
+def test_gait_is_set_by_zenoh_put_and_the_cli_and_read_back():
+    keys = Keys("anymal_b")
+    with loopback_system() as procs:
+        session = client_session(procs.endpoint)
+        procs.start("run", "operator")
+        wait_alive(session, keys.alive("operator"))
+        # zenoh-cli's put exits right after session.put: in its default peer mode it may not
+        # have learnt the operator's subscription yet and the sample goes nowhere (measured,
+        # intermittently, even seconds after start). Client mode routes through the router and is
+        # reliable, so that is what the README tells users to run.
+        out = subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put", "-k", keys.gait_set,
+                              "-v", '{"swing_s": 0.3, "vx": 0.2}'], capture_output=True,
+                             text=True, timeout=30)
+        assert out.returncode == 0, out.stderr
+        time.sleep(1.0)  # the effective gait ramps (0.5 m/s² for vx)
+        gait = gait_now(session, keys)
+        assert gait.swing_s == 0.3 and gait.vx == 0.2
+        cli = [sys.executable, "-m", "vaeloco.cli", "gait"]
+        env = os.environ.copy()
+        out = subprocess.run(cli + ["set", "--stance", "0.05", "--connect", procs.endpoint],
+                             capture_output=True, text=True, timeout=30, env=env)
+        assert out.returncode == 0, out.stderr
+        time.sleep(0.3)
+        out = subprocess.run(cli + ["get", "--connect", procs.endpoint], capture_output=True,
+                             text=True, timeout=30, env=env)
+        assert out.returncode == 0, out.stderr
+        read = json.loads(out.stdout)
+        assert read["stance_s"] == 0.05 and read["swing_s"] == 0.3 and read["vx"] == 0.2
+        # A bad request through zenoh-cli changes nothing.
+        subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put", "-k", keys.gait_set,
+                        "-v", '{"swing_s": NaN}'], capture_output=True, timeout=30)
+        time.sleep(0.3)
+        assert gait_now(session, keys).swing_s == 0.3
+        session.close()
