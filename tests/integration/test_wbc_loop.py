@@ -52,8 +52,11 @@ class Stream:
             states = [self.states[k] for k in ks]
             plans = dict(self.plans)
         refs = []
-        for state in states:
+        for state in states:  # the plan made for this tick (lockstep), else the one before it
             plan = plans.get(state.k) or plans.get(state.k - 1)
+            if plan is None:
+                refs.append(None)
+                continue
             row = state.k - plan.k
             refs.append(np.concatenate([plan.base_pos_world[row], plan.base_quat_world[row]]))
         return states, refs
