@@ -1,9 +1,11 @@
 """The service runtime every Zenoh adapter uses.
 
 It owns the session and gives each service the same behaviour: a liveliness token
-``<service>/alive`` (declared by :meth:`ServiceRuntime.ready` once the service listens), a 1 Hz ``<service>/stats`` heartbeat (loop p50/p99/max, deadline misses,
-messages in/out/rejected), an ``<service>/error`` key on which every rejected message is explained,
-and a clean shutdown on SIGINT and SIGTERM.
+``<service>/alive`` (declared by :meth:`ServiceRuntime.ready` once the service listens), a 1 Hz
+``<service>/stats`` heartbeat (loop p50/p99/max, deadline misses, messages in/out/rejected), an
+``<service>/error`` key on which every rejected message is explained, a scheduling class (the
+control loop runs SCHED_FIFO where allowed, the recorder in the background), and a clean shutdown
+on SIGINT and SIGTERM.
 
 Subscriptions decode and validate with :mod:`shared.messages`; a payload that fails is counted,
 logged and explained on the error key, and the handler never sees it. A handler may itself raise
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import signal
 import struct
 import threading
@@ -73,12 +76,37 @@ class Counters:
             setattr(self, name, getattr(self, name) + n)
 
 
+REALTIME_PRIORITY = 50  # SCHED_FIFO priority of the control loop (sim, planner, wbc)
+BACKGROUND_NICE = 10  # the recorder yields the CPU to the control loop
+
+
+def set_scheduling(priority: str) -> str:
+    """Give this process (and every thread it starts later) a scheduling class.
+
+    ``"realtime"``: SCHED_FIFO, as a robot's control loop runs (needs CAP_SYS_NICE; falls back to
+    normal with a log line). ``"background"``: nice +10. ``"normal"``: unchanged. Call it before
+    the Zenoh session opens, so Zenoh's own threads inherit it. Returns what was applied.
+    """
+    if priority == "realtime":
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            return "realtime"
+        except (AttributeError, PermissionError, OSError) as exc:
+            log.info("no real-time scheduling (%s): running at normal priority", exc)
+            return "normal"
+    if priority == "background":
+        os.nice(BACKGROUND_NICE)
+        return "background"
+    return "normal"
+
+
 class ServiceRuntime:
     """A service's Zenoh session, heartbeat, error reporting and shutdown signal."""
 
     def __init__(self, service: str, robot: str, settings: ZenohSettings | None = None,
-                 install_signal_handlers: bool = True) -> None:
+                 install_signal_handlers: bool = True, priority: str = "normal") -> None:
         self.service = service
+        self.scheduling = set_scheduling(priority)
         self.keys = Keys(robot)
         self.settings = settings or ZenohSettings.from_env()
         self.stop_event = threading.Event()

@@ -39,5 +39,5 @@ def run_planner(runtime: ServiceRuntime, planner: StandPlanner) -> None:
 def main(robot: str, mode: str = "stand", config: StandPlannerConfig | None = None) -> None:
     if mode not in PLANNER_MODES:
         raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
-    with ServiceRuntime("planner", robot) as runtime:
+    with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         run_planner(runtime, StandPlanner(config or StandPlannerConfig(), get_robot(robot)))

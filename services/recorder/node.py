@@ -74,7 +74,7 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
 
 
 def main(robot: str, out_dir: Path, file_name: str | None = None) -> None:
-    with ServiceRuntime("recorder", robot) as runtime:
+    with ServiceRuntime("recorder", robot, priority="background") as runtime:
         run_recorder(runtime, out_dir, file_name)
 
 

@@ -153,7 +153,7 @@ def main(robot: str, lockstep: bool = False, duration_s: float | None = None,
          friction: float = 0.8, seed: int = 0) -> None:
     config = SimNodeConfig(sim=SimConfig(robot=robot, friction=friction, seed=seed),
                            lockstep=lockstep, duration_s=duration_s)
-    with ServiceRuntime("sim", robot) as runtime:
+    with ServiceRuntime("sim", robot, priority="realtime") as runtime:
         node = SimNode(runtime, config)
         try:
             node.run()

@@ -91,5 +91,5 @@ class WbcNode:
 
 
 def main(robot: str, lockstep: bool = False) -> None:
-    with ServiceRuntime("wbc", robot) as runtime:
+    with ServiceRuntime("wbc", robot, priority="realtime") as runtime:
         WbcNode(runtime, WbcCore(WbcConfig(robot=robot)), lockstep=lockstep).run()
