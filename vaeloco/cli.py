@@ -12,7 +12,7 @@ from shared.robots import ROBOT_NAMES
 from shared.runtime import configure_logging
 
 RUNNABLE_SERVICES = ("sim", "planner", "wbc", "operator", "recorder")  # monitor: a later issue
-PLANNERS = ("stand", "none")  # "none": no planner and no WBC, the drives hold the freeze pose
+PLANNERS = ("stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
 
@@ -84,7 +84,7 @@ def router(listen: str) -> None:
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("runs"), show_default=True, help="recorder: output folder.")
 @click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
-@click.option("--planner-mode", type=click.Choice(["stand"]), default="stand",
+@click.option("--planner-mode", type=click.Choice(["stand", "expert"]), default="stand",
               show_default=True, help="planner: which plan source.")
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="planner stand: lateral sway amplitude, m.")

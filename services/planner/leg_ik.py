@@ -17,6 +17,13 @@ from shared.robots import JOINTS_PER_LEG, LEGS, Robot
 NUM_LEGS = len(LEGS)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b over the last axis (np.cross is 3x slower on these small batches)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
 def _skew(axis: np.ndarray) -> np.ndarray:
     x, y, z = axis
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -54,6 +61,7 @@ class LegKinematics:
         self._axes = axes
         self._k = np.array([[_skew(axes[j, leg]) for leg in range(NUM_LEGS)] for j in range(3)])
         self._k2 = self._k @ self._k
+        self._eye = np.eye(3)
         self._foot_offset = np.array([model.frames[fid].placement.translation
                                       for fid in robot.foot_frame_ids])  # (4, 3) in KFE frame
 
@@ -75,44 +83,53 @@ class LegKinematics:
             q: (N, 12) joint angles, canonical order.
         """
         angles = np.asarray(q, dtype=float).reshape(-1, NUM_LEGS, 3)
-        rot = np.broadcast_to(np.eye(3), (angles.shape[0], NUM_LEGS, 3, 3))
-        pos = np.zeros((angles.shape[0], NUM_LEGS, 3))
+        s = np.sin(angles)[..., None, None]
+        c = 1.0 - np.cos(angles)[..., None, None]
+        # Base -> HAA placement is constant: start from it.
+        rot = None
+        pos = np.zeros(angles.shape) + self._trans[0]
         origins, axes_base = [], []
         for j in range(3):
-            pos = pos + np.einsum("nlij,lj->nli", rot, self._trans[j])
-            rot = rot @ self._rot[j]
-            s = np.sin(angles[:, :, j])[:, :, None, None]
-            c = np.cos(angles[:, :, j])[:, :, None, None]
-            rot = rot @ (np.eye(3) + s * self._k[j] + (1.0 - c) * self._k2[j])
+            rot_joint = self._eye + s[:, :, j] * self._k[j] + c[:, :, j] * self._k2[j]
+            if rot is None:
+                rot = self._rot[0] @ rot_joint
+            else:
+                pos = pos + (rot @ self._trans[j][:, :, None])[..., 0]
+                rot = rot @ self._rot[j] @ rot_joint
             origins.append(pos)
-            axes_base.append(np.einsum("nlij,lj->nli", rot, self._axes[j]))
-        feet = pos + np.einsum("nlij,lj->nli", rot, self._foot_offset)
-        jac = np.stack([np.cross(axes_base[j], feet - origins[j]) for j in range(3)], axis=-1)
+            axes_base.append((rot @ self._axes[j][:, :, None])[..., 0])
+        feet = pos + (rot @ self._foot_offset[:, :, None])[..., 0]
+        jac = np.stack([_cross(axes_base[j], feet - origins[j]) for j in range(3)], axis=-1)
         return feet, jac
 
-    def inverse(self, feet_base: np.ndarray, q_guess: np.ndarray, tol_m: float = 1e-7,
-                max_iterations: int = 20) -> np.ndarray:
-        """Joint angles (N, 12) putting the feet at ``feet_base`` (N, 4, 3), Newton from a guess.
+    def inverse(self, feet_base: np.ndarray, q_guess: np.ndarray, tol_m: float = 1e-5,
+                max_iterations: int = 20) -> tuple[np.ndarray, np.ndarray, float]:
+        """Joint angles (N, 12) putting the feet at ``feet_base`` (N, 4, 3) by Newton from a guess,
+        the feet Jacobians there (N, 4, 3, 3) and the largest remaining foot error [m].
 
-        The guess (N, 12) picks the branch (knee direction); a row that does not converge (foot
-        out of reach) keeps its last, closest iterate.
+        The guess (N, 12) picks the branch (knee direction). Steps are damped and clipped to
+        0.3 rad, so a foot out of reach leaves its leg stretched towards it instead of diverging.
         """
         target = np.asarray(feet_base, dtype=float).reshape(-1, NUM_LEGS, 3)
         q = np.array(q_guess, dtype=float).reshape(target.shape[0], NUM_LEGS, 3)
         for _ in range(max_iterations):
             feet, jac = self.forward(q.reshape(-1, 12))
             err = target - feet
-            if np.abs(err).max() < tol_m:
+            error_m = float(np.abs(err).max())
+            if error_m < tol_m:
                 break
-            # Damped least squares: a near-singular (stretched) leg moves by a bounded step.
             jt = np.swapaxes(jac, -1, -2)
-            step = np.linalg.solve(jt @ jac + 1e-8 * np.eye(3), (jt @ err[..., None]))[..., 0]
-            q = q + np.clip(step, -0.5, 0.5)
-        return q.reshape(-1, 12)
+            step = np.linalg.solve(jt @ jac + 1e-6 * self._eye, jt @ err[..., None])[..., 0]
+            q = q + np.clip(step, -0.3, 0.3)
+        else:
+            feet, jac = self.forward(q.reshape(-1, 12))
+            error_m = float(np.abs(target - feet).max())
+        return q.reshape(-1, 12), jac, error_m
 
-    def joint_rates(self, q: np.ndarray, feet_vel_base: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def joint_rates(jac: np.ndarray, feet_vel_base: np.ndarray) -> np.ndarray:
         """Joint rates (N, 12) giving the feet velocities ``feet_vel_base`` (N, 4, 3) relative to
-        the base, expressed in the base frame."""
-        _, jac = self.forward(q)
+        the base (base frame), with the Jacobians ``jac`` (N, 4, 3, 3) of :meth:`forward`."""
         vel = np.asarray(feet_vel_base, dtype=float).reshape(jac.shape[0], NUM_LEGS, 3, 1)
-        return np.linalg.solve(jac, vel)[..., 0].reshape(-1, 12)
+        jt = np.swapaxes(jac, -1, -2)  # damped: bounded rates for a stretched leg
+        return np.linalg.solve(jt @ jac + 1e-6 * np.eye(3), jt @ vel)[..., 0].reshape(-1, 12)

@@ -1,43 +1,83 @@
-"""Zenoh adapter of the planner: ``sim/state`` in, ``planner/plan`` out, one plan per state.
+"""Zenoh adapter of the planner: ``sim/state`` + ``operator/gait`` in, ``planner/plan`` out.
 
-Mode ``stand`` (the only one so far) holds, sways or lifts a foot (``StandPlannerConfig``).
+One plan per state (states that pile up are skipped, newest first). Modes:
+``stand`` holds, sways or lifts a foot (:mod:`services.planner.stand`); ``expert`` is the
+model-based trot planner (:mod:`services.planner.expert`), whose timing and twist follow the
+operator's effective gait parameters (queried once at start, then followed on every change).
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
+from collections.abc import Callable
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.mailbox import Mailbox
-from shared.messages import RobotState
+from shared.messages import GaitParams, Plan, RobotState, decode
 from shared.robots import get_robot
 from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.planner")
-PLANNER_MODES = ("stand",)
+PLANNER_MODES = ("stand", "expert")
+PlanFunction = Callable[[RobotState, GaitParams], Plan]
 
 
-def run_planner(runtime: ServiceRuntime, planner: StandPlanner) -> None:
-    """Plan for every new state until stopped (states that pile up are skipped, newest first)."""
+def make_plan_function(mode: str, robot: str,
+                       stand_config: StandPlannerConfig | None = None) -> PlanFunction:
+    if mode == "stand":
+        stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
+        return lambda state, _gait: stand.plan(state)
+    if mode == "expert":
+        from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+
+        expert = ExpertPlanner(ExpertPlannerConfig(), get_robot(robot))
+        return expert.plan
+    raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
+
+
+def _query_gait(runtime: ServiceRuntime) -> GaitParams | None:
+    """The operator's effective gait, if an operator answers within a second."""
+    for reply in runtime.session.get(runtime.keys.gait, timeout=1.0):
+        if reply.ok is not None:
+            try:
+                return decode(reply.ok.payload.to_bytes(), GaitParams)
+            except ValueError as exc:
+                runtime.reject(runtime.keys.gait, str(exc))
+    return None
+
+
+def run_planner(runtime: ServiceRuntime, plan_fn: PlanFunction, mode: str) -> None:
     keys = runtime.keys
     states: Mailbox[RobotState] = Mailbox()
+    gait_lock = threading.Lock()
+    gait = [GaitParams()]
+
+    def on_gait(new: GaitParams, _key: str) -> None:
+        with gait_lock:
+            gait[0] = new
+
     plan_pub = runtime.publisher(keys.plan, express=True)
     runtime.subscribe(keys.state, RobotState, lambda state, _key: states.put(state))
-    runtime.mode = "stand"
+    runtime.subscribe(keys.gait, GaitParams, on_gait)
+    initial = _query_gait(runtime)
+    if initial is not None:
+        on_gait(initial, keys.gait)
+    runtime.mode = mode
     runtime.ready()
     while runtime.running:
         state = states.take(timeout_s=0.1)
         if state is None:
             continue
         t0 = time.perf_counter()
-        plan = planner.plan(state)
-        plan_pub.put(plan)
+        with gait_lock:
+            current_gait = gait[0]
+        plan_pub.put(plan_fn(state, current_gait))
         runtime.timer.record(time.perf_counter() - t0)
 
 
-def main(robot: str, mode: str = "stand", config: StandPlannerConfig | None = None) -> None:
-    if mode not in PLANNER_MODES:
-        raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
+def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None) -> None:
+    plan_fn = make_plan_function(mode, robot, stand_config)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
-        run_planner(runtime, StandPlanner(config or StandPlannerConfig(), get_robot(robot)))
+        run_planner(runtime, plan_fn, mode)

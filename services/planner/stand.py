@@ -127,6 +127,11 @@ class StandPlanner:
         self._seq += 1
         return plan
 
+    def reset(self) -> None:
+        """Forget the captured stance (e.g. after a sim reset): the next state is captured anew."""
+        self._k0 = None
+        self._rows.clear()
+
     def time_s(self, k: int) -> float:
         """Planner time of tick ``k`` [s] (0 at the first state seen)."""
         return 0.0 if self._k0 is None else (k - self._k0) / RATE_HZ

@@ -33,7 +33,7 @@ class TaskWeights:
     base_linear: float = 100.0
     base_angular: float = 100.0
     swing_foot: float = 100.0
-    posture: float = 1.0
+    posture: float = 0.1  # low: with 3-DoF legs it only competes with the base and feet
     force: float = 1e-4  # per N^2, regularisation towards an equal share of the weight
 
 
@@ -94,7 +94,7 @@ class WbcConfig:
     def __post_init__(self) -> None:
         if self.formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}, got {self.formulation!r}")
-        if not 0.0 < self.friction_mu:
+        if self.friction_mu <= 0.0:
             raise ValueError(f"friction_mu must be > 0, got {self.friction_mu}")
         if not 0.0 <= self.min_normal_force_n <= self.max_normal_force_n:
             raise ValueError("need 0 <= min_normal_force_n <= max_normal_force_n")

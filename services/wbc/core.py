@@ -50,6 +50,7 @@ class WbcOutput:
     error: str | None  # set on each failed solve and on every change into hold / damping
     solve_time_s: float  # wall time of model update + QP build + solve (s)
     solution: WbcSolution | None  # this tick's solution; None unless the QP succeeded
+    solver_time_s: float = 0.0  # of which proxsuite itself (update + solve) (s)
 
 
 class WbcCore:
@@ -106,18 +107,20 @@ class WbcCore:
             self._last_good = solution
             self._last_forces_world = solution.forces_world
             return WbcOutput(self._command(state, solution), status, error, solve_time_s,
-                             solution)
+                             solution, result.solver_time_s)
 
         verdict = self.supervisor.on_failure(state.t, self._last_good is not None)
         if verdict is WbcStatus.REUSE:
             reason = (f"QP failed at tick {state.k} ({result.status}): reusing the solution of "
                       f"tick {self._last_good.k}")
             return WbcOutput(self._command(state, self._last_good), WbcStatus.REUSE, reason,
-                             solve_time_s, None)
-        reason = (f"QP failed at tick {state.k} ({result.status}) for longer than "
-                  f"{1e3 * self.config.failure_hold_s:.0f} ms: damping (latched until reset)")
+                             solve_time_s, None, result.solver_time_s)
+        why = ("with no good solution to reuse" if self._last_good is None else
+               f"for longer than {1e3 * self.config.failure_hold_s:.0f} ms")
+        reason = (f"QP failed at tick {state.k} ({result.status}) {why}: damping "
+                  f"(latched until reset)")
         return WbcOutput(self.damping_command(state.k), WbcStatus.DAMPING, reason, solve_time_s,
-                         None)
+                         None, result.solver_time_s)
 
     def damping_command(self, k: int) -> JointCommand:
         """Safe damping: kp = 0, kd = ``drives.damping_kd``, tau_ff = 0 (no NaN, whatever came)."""

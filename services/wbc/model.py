@@ -42,6 +42,7 @@ class WholeBodyModel:
         self.v_pin = np.zeros(NV)
         self._zero_a = np.zeros(NV)
         self.mass_matrix = np.zeros((NV, NV))  # M(q)
+        self._lower = np.tril_indices(NV, -1)
         self.nonlinear = np.zeros(NV)  # h(q, v) = C(q, v) v + g(q)
         self.foot_jacobian_world = np.zeros((NUM_LEGS, 3, NV))  # linear, LOCAL_WORLD_ALIGNED
         self.foot_bias_acc_world = np.zeros((NUM_LEGS, 3))  # Jdot v [m/s^2]
@@ -59,8 +60,9 @@ class WholeBodyModel:
         # One pass: kinematics with a = 0 (so frame accelerations are the bias Jdot v), M, h, J.
         pin.computeAllTerms(model, data, self.q_pin, self.v_pin)
         pin.updateFramePlacements(model, data)
-        mass = data.M
-        self.mass_matrix[:] = np.triu(mass) + np.triu(mass, 1).T  # pinocchio fills the upper part
+        self.mass_matrix[:] = data.M
+        lower = self._lower  # pinocchio only guarantees the upper triangle: mirror it
+        self.mass_matrix[lower] = self.mass_matrix.T[lower]
         self.nonlinear[:] = data.nle
         self.rot_world_base[:] = data.oMi[1].rotation
         for leg, frame_id in enumerate(self.foot_frame_ids):

@@ -22,6 +22,7 @@ Formulations (``WbcConfig.formulation``):
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,7 @@ class QpResult:
     forces_world: np.ndarray  # (4, 3) N; zero rows for swing feet
     tau_pin_nm: np.ndarray  # (12,) joint torques, pinocchio joint order
     iterations: int
+    solver_time_s: float = 0.0  # proxsuite update + solve (all levels, retries included)
 
 
 class _Slot:
@@ -144,8 +146,15 @@ class _Problem:
         self.H_reg = np.zeros((self.n, self.n))
         self.H_reg[np.arange(NJ), np.arange(NJ)] = config.weights.posture
         self.H_reg[np.arange(NJ, self.n), np.arange(NJ, self.n)] = config.weights.force
-        self.weighted = _Slot(self.n, 3 * nc, self.n_in, config)
+        self.rhs_base = np.zeros((6, self.n + 1))
         n_task = 6 + 3 * len(self.swing_legs)
+        self.A_task = np.zeros((n_task, self.n))  # weighted task rows sqrt(w) A
+        self.b_task = np.zeros(n_task)
+        w = config.weights
+        self.sqrt_w_task = np.sqrt(np.concatenate([
+            np.full(3, w.base_linear), np.full(3, w.base_angular),
+            np.full(3 * len(self.swing_legs), w.swing_foot)]))
+        self.weighted = _Slot(self.n, 3 * nc, self.n_in, config)
         self.level1 = _Slot(self.n, 3 * nc, self.n_in, config)
         self.level2 = _Slot(self.n, 3 * nc + n_task, self.n_in, config)
 
@@ -174,11 +183,14 @@ class WholeBodyQp:
 
         # --- eliminate the floating-base dynamics: qdd = Z y + z0
         Jc = model.foot_jacobian_world[prob.stance_index].reshape(3 * nc, NV)
-        M_bb_inv = np.linalg.inv(M[0:6, 0:6])
         Z, z0 = prob.Z, prob.z0
-        Z[0:6, 0:NJ] = -M_bb_inv @ M[0:6, 6:]
-        Z[0:6, NJ:] = M_bb_inv @ Jc[:, 0:6].T
-        z0[0:6] = -M_bb_inv @ h[0:6]
+        rhs_b = prob.rhs_base  # [-M_bj | J_cb^T | -h_b]: one solve with M_bb for all three
+        rhs_b[:, 0:NJ] = -M[0:6, 6:]
+        rhs_b[:, NJ:n] = Jc[:, 0:6].T
+        rhs_b[:, n] = -h[0:6]
+        sol_b = np.linalg.solve(M[0:6, 0:6], rhs_b)
+        Z[0:6] = sol_b[:, 0:n]
+        z0[0:6] = sol_b[:, n]
 
         # --- torques tau = T y + t0 (pinocchio joint order)
         T = M[6:, :] @ Z
@@ -198,15 +210,16 @@ class WholeBodyQp:
         b_eq = -bias_c - cfg.gains.contact_drift_kd * v_c - Jc[:, 0:6] @ z0[0:6]
 
         # --- tasks as weighted rows  sqrt(w) (A y - b)
-        rows = [np.sqrt(w.base_linear) * Z[0:3], np.sqrt(w.base_angular) * Z[3:6]]
-        rhs = [np.sqrt(w.base_linear) * (targets.base_acc[0:3] - z0[0:3]),
-               np.sqrt(w.base_angular) * (targets.base_acc[3:6] - z0[3:6])]
-        for leg in prob.swing_legs:
+        A_task, b_task, sqrt_w = prob.A_task, prob.b_task, prob.sqrt_w_task
+        A_task[0:6] = Z[0:6]
+        b_task[0:6] = targets.base_acc - z0[0:6]
+        for i, leg in enumerate(prob.swing_legs):
             J_f = model.foot_jacobian_world[leg]
-            rows.append(np.sqrt(w.swing_foot) * (J_f @ Z))
-            rhs.append(np.sqrt(w.swing_foot) * (targets.swing_acc[leg] - J_f[:, 0:6] @ z0[0:6]))
-        A_task = np.vstack(rows)
-        b_task = np.concatenate(rhs)
+            rows = slice(6 + 3 * i, 9 + 3 * i)
+            A_task[rows] = J_f @ Z
+            b_task[rows] = targets.swing_acc[leg] - J_f[:, 0:6] @ z0[0:6]
+        A_task *= sqrt_w[:, None]
+        b_task *= sqrt_w
 
         # --- regularisation: posture (qdd_j = y[0:12]) and forces (lambda = y[12:])
         H_reg = prob.H_reg
@@ -222,6 +235,7 @@ class WholeBodyQp:
             return QpResult(ok=False, status="non-finite QP data (state or plan)",
                             qdd=np.zeros(NV), forces_world=np.zeros((NUM_LEGS, 3)),
                             tau_pin_nm=np.zeros(NJ), iterations=0)
+        start = time.perf_counter()
         if cfg.formulation == "weighted":
             y, status, iters = prob.weighted.solve(H_task + H_reg, g_task + g_reg, A_eq, b_eq,
                                                    C, lo, up)
@@ -241,10 +255,11 @@ class WholeBodyQp:
                 if status2 == _SOLVED_NAME:
                     y = y2
 
+        solver_time_s = time.perf_counter() - start
         ok = status == _SOLVED_NAME and bool(np.isfinite(y).all())
         qdd = Z @ y + z0
         tau = T @ y + t0
         forces = np.zeros((NUM_LEGS, 3))
         forces[prob.stance_index] = y[NJ:].reshape(nc, 3)
         return QpResult(ok=ok, status=status, qdd=qdd, forces_world=forces, tau_pin_nm=tau,
-                        iterations=iters)
+                        iterations=iters, solver_time_s=solver_time_s)

@@ -58,7 +58,7 @@ def _world_twist(plan: Plan, row: int) -> tuple[np.ndarray, np.ndarray]:
 
 def sample_plan(plan: Plan, k: int, rate_hz: float,
                 kinematics: PlanKinematics | None = None) -> TickReference:
-    """The references of tick ``k``; ``kinematics`` is needed for ``swing_reference == "joints"``."""
+    """The references of tick ``k`` (``kinematics``: needed for a "joints" swing reference)."""
     horizon = plan.base_pos_world.shape[0]
     row = min(max(k - plan.k, 0), horizon - 1)
     a, b = _difference_rows(horizon, row)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,8 +54,12 @@ def record(trace: Trace, state: RobotState, plan: Plan, out: WbcOutput) -> None:
 
 
 def run_stand(robot: str, seconds: float, planner_config: StandPlannerConfig | None = None,
-              wbc_config: WbcConfig | None = None) -> Trace:
-    """Run the stand planner + WBC on the sim for ``seconds``; the trace of every tick."""
+              wbc_config: WbcConfig | None = None,
+              plan_filter: Callable[[Plan], Plan] | None = None) -> Trace:
+    """Run the stand planner + WBC on the sim for ``seconds``; the trace of every tick.
+
+    ``plan_filter`` changes each plan on its way to the WBC (the trace keeps the planner's).
+    """
     sim = SimCore(SimConfig(robot=robot))
     planner = StandPlanner(planner_config or StandPlannerConfig(), get_robot(robot))
     wbc = WbcCore(wbc_config or WbcConfig(robot=robot))
@@ -62,7 +67,7 @@ def run_stand(robot: str, seconds: float, planner_config: StandPlannerConfig | N
     state = sim.state
     for _ in range(round(seconds * TICKS_PER_S)):
         plan = planner.plan(state)
-        out = wbc.step(state, plan)
+        out = wbc.step(state, plan if plan_filter is None else plan_filter(plan))
         record(trace, state, plan, out)
         sim.accept_command(out.command)
         state, _ = sim.step()

@@ -80,6 +80,26 @@ def test_stands_on_three_legs_with_the_fourth_foot_10_cm_up_for_5_s(robot, leg):
     assert set(trace.status) == {"ok"}
 
 
+def test_lifted_foot_tracks_the_forward_kinematics_of_a_joints_plan():
+    """swing_reference "joints" (what the VAE sends): the feet in the plan are ignored."""
+    config = StandPlannerConfig(lift_leg="RF", lift_start_s=0.5, shift_duration_s=1.5,
+                                rise_duration_s=1.0)
+
+    def joints_only(plan: Plan) -> Plan:
+        fields = {f: getattr(plan, f) for f in plan.field_specs()}
+        return Plan(**{**fields, "swing_reference": "joints",
+                       "foot_pos_world": np.zeros_like(plan.foot_pos_world),
+                       "foot_vel_world": np.zeros_like(plan.foot_vel_world)})
+
+    trace = run_stand("anymal_c", 4.0, config, plan_filter=joints_only)
+    tr = trace.arrays()
+    lifted = LEGS.index("RF")
+    lift_height = tr["feet_world"][:, lifted, 2] - tr["feet_world"][0, lifted, 2]
+    up = tr["t_s"] >= 3.0
+    assert np.all(np.abs(lift_height[up] - 0.10) < 0.005)
+    assert set(trace.status) == {"ok"} and trace.non_foot_contacts == 0
+
+
 # ------------------------------------------------------------------------------ safety
 
 

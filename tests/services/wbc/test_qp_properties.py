@@ -13,7 +13,7 @@ import itertools
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -29,7 +29,6 @@ FORCE_TOL_N = 1e-5  # solver tolerance on the friction pyramid and normal bounds
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 _CORES: dict[tuple[str, str, bool], WbcCore] = {}
-STATUS_SEEN: dict[str, int] = {}
 
 
 def core_for(robot: str, formulation: str, derated: bool) -> WbcCore:
@@ -135,7 +134,7 @@ def test_every_solution_is_dynamically_consistent_and_within_limits(scenario, fo
     plan = make_plan(robot_name, state, p)
     out = core.step(state, plan)
     assert_command_finite(core, out)
-    STATUS_SEEN[f"{derated}-{out.status}"] = STATUS_SEEN.get(f"{derated}-{out.status}", 0) + 1
+    event(f"derated={derated} status={out.status}")  # pytest --hypothesis-show-statistics
     if out.solution is None:
         # Only a failed QP gives no solution; the first failure has no good solution to reuse.
         assert out.status is WbcStatus.DAMPING and out.error
@@ -206,7 +205,3 @@ def test_non_finite_plan_never_yields_nan(robot_name):
         assert_command_finite(core, out)
         statuses.append(out.status)
     assert statuses[0] is WbcStatus.REUSE and statuses[-1] is WbcStatus.DAMPING
-
-
-def test_zz_print():
-    print(STATUS_SEEN)
