@@ -191,3 +191,34 @@ def test_killing_the_wbc_sends_the_sim_to_damping_and_it_says_so():
     assert "command" in modes_before
     assert stream.stats[-1].mode == "damping"
     assert any("damping" in e.reason and e.service == "sim" for e in stream.errors)
+
+
+def test_stale_state_makes_the_wbc_command_damping_and_say_so():
+    from services.sim.core import SimCore
+    from shared.messages import JointCommand, encode
+
+    keys = Keys("anymal_b")
+    with loopback_system() as procs:
+        session = client_session(procs.endpoint)
+        commands, errors = [], []
+        subs = [session.declare_subscriber(keys.command, lambda s: commands.append(
+                    decode(s.payload.to_bytes(), JointCommand))),
+                session.declare_subscriber(keys.error("wbc"), lambda s: errors.append(
+                    decode(s.payload.to_bytes(), Error)))]
+        procs.start("run", "wbc")
+        wait_alive(session, keys.alive("wbc"))
+        pub = session.declare_publisher(keys.state)
+        core = SimCore()
+        for _ in range(200):  # we are the robot for 0.5 s, then we go silent
+            state, _ = core.step()
+            pub.put(encode(state))
+            time.sleep(0.0025)
+        time.sleep(0.5)
+        for sub in subs:
+            sub.undeclare()
+        session.close()
+    assert len(commands) > 100
+    assert commands[-2].kp.any()  # it was controlling
+    last = commands[-1]
+    assert not last.kp.any() and last.kd.all() and not last.tau_ff.any()
+    assert any("no state" in e.reason and "damping" in e.reason for e in errors)
