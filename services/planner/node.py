@@ -2,8 +2,9 @@
 
 One plan per state (states that pile up are skipped, newest first). Modes:
 ``stand`` holds, sways or lifts a foot (:mod:`services.planner.stand`); ``expert`` is the
-model-based trot planner (:mod:`services.planner.expert`), whose timing and twist follow the
-operator's effective gait parameters (queried once at start, then followed on every change).
+model-based trot planner (:mod:`services.planner.expert`) and ``vae`` plans in the learned latent
+space (:mod:`services.planner.vae_planner`); both follow the operator's effective gait parameters
+(queried once at start, then followed on every change).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.mailbox import Mailbox
@@ -20,12 +22,12 @@ from shared.robots import get_robot
 from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.planner")
-PLANNER_MODES = ("stand", "expert")
+PLANNER_MODES = ("stand", "expert", "vae")
 PlanFunction = Callable[[RobotState, GaitParams], Plan]
 
 
-def make_plan_function(mode: str, robot: str,
-                       stand_config: StandPlannerConfig | None = None) -> PlanFunction:
+def make_plan_function(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
+                       model_path: str | None = None) -> PlanFunction:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return lambda state, _gait: stand.plan(state)
@@ -34,6 +36,11 @@ def make_plan_function(mode: str, robot: str,
 
         expert = ExpertPlanner(ExpertPlannerConfig(), get_robot(robot))
         return expert.plan
+    if mode == "vae":
+        from services.planner.vae_planner import VaePlanner, VaePlannerConfig
+
+        config = VaePlannerConfig() if model_path is None else VaePlannerConfig(Path(model_path))
+        return VaePlanner(config, get_robot(robot)).plan
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
 
@@ -77,7 +84,8 @@ def run_planner(runtime: ServiceRuntime, plan_fn: PlanFunction, mode: str) -> No
         runtime.timer.record(time.perf_counter() - t0)
 
 
-def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None) -> None:
-    plan_fn = make_plan_function(mode, robot, stand_config)
+def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
+         model_path: str | None = None) -> None:
+    plan_fn = make_plan_function(mode, robot, stand_config, model_path)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         run_planner(runtime, plan_fn, mode)

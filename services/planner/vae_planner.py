@@ -1,0 +1,152 @@
+"""The VAE planner (paper §III-B): plan in the learned latent space, every tick.
+
+Each tick: push the measured state into the 400 Hz feature buffer; encode the window X_k (N = 80
+states at 200 Hz) to the posterior mean z_k; overwrite z_k[d] with the drive signal of the current
+gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`); low-pass the latent
+trajectory with a 2nd-order Butterworth at 10 Hz (§IV-C); decode z ⊕ (vx, vy, wz) into the current
+and the next 19 states; turn them into the references the WBC tracks:
+
+* joint angles q from the decoder (the WBC tracks the swing feet through their forward kinematics:
+  ``swing_reference = "joints"``), joint rates by differentiating them;
+* the base twist from the decoder, integrated from the measured base pose for position and yaw;
+  base height, roll and pitch from the decoded pose relative to the control frame (dc);
+* the contact schedule from the performance predictor (3 ticks, then held over the horizon).
+
+Until the buffer holds a full window (0.4 s) the robot stands on a stand plan. The expert is never
+consulted in this mode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, lfilter, lfilter_zi
+
+from services.planner.stand import StandPlanner, StandPlannerConfig
+from shared.drive_signal import DriveSignal
+from shared.features import FEATURE_SLICES, FeatureBuffer
+from shared.messages import GaitParams, Plan, RobotState
+from shared.robots import Robot, rotation_matrix_from_quat_wxyz
+from shared.vae_model import VaeModel, load_model
+
+RATE_HZ = 400.0  # f_c (§III-B)
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+DEFAULT_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"
+
+
+@dataclass(frozen=True)
+class VaePlannerConfig:
+    model_path: Path = DEFAULT_MODEL
+    latent_cutoff_hz: float = 10.0  # Butterworth cut-off on the latent trajectory (§IV-C)
+    latent_filter_order: int = 2  # second order (§III-B)
+    contact_threshold: float = 0.5  # predicted probability above which a foot is in stance
+
+
+class LatentFilter:
+    """A Butterworth low-pass run tick by tick on every latent dimension."""
+
+    def __init__(self, cutoff_hz: float, order: int, rate_hz: float) -> None:
+        self.b, self.a = butter(order, cutoff_hz, fs=rate_hz)
+        self._zi_unit = lfilter_zi(self.b, self.a)[:, None]  # steady state for a unit input
+        self._zi: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._zi = None
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        if self._zi is None:  # start at steady state on the first sample: no transient
+            self._zi = self._zi_unit * z[None, :]
+        y, self._zi = lfilter(self.b, self.a, z[None, :], axis=0, zi=self._zi)
+        return y[0]
+
+
+def yaw_of_quat(quat_wxyz: np.ndarray) -> float:
+    w, x, y, z = quat_wxyz
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def quat_from_rpy(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(H, 4) w x y z from ZYX Euler angles (rad)."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
+
+
+class VaePlanner:
+    """Plan source ``vae``: call :meth:`plan` once per tick with the latest state and gait."""
+
+    def __init__(self, config: VaePlannerConfig, robot: Robot,
+                 model: VaeModel | None = None) -> None:
+        self.config = config
+        self.robot = robot
+        self.model = model or load_model(config.model_path)
+        if self.model.latent is None:
+            raise ValueError(f"{config.model_path}: checkpoint has no drive dimension")
+        self.latent = self.model.latent
+        cfg = self.model.config
+        self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
+                                      self.model.anchor)
+        self.drive = DriveSignal(RATE_HZ)
+        self.filter = LatentFilter(config.latent_cutoff_hz, config.latent_filter_order, RATE_HZ)
+        self.stand = StandPlanner(StandPlannerConfig(), robot)
+        self._seq = 0
+        self.last_z: np.ndarray | None = None  # filtered latent of the last tick (for logs)
+        self.last_drive = 0.0
+
+    def reset(self) -> None:
+        self.features.reset()
+        self.drive.reset()
+        self.filter.reset()
+
+    def plan(self, state: RobotState, gait: GaitParams) -> Plan:
+        self.features.push(state)
+        if not self.features.ready:
+            return self.stand.plan(state)
+        mu, _ = self.model.encode_raw(self.features.window())
+        drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
+        z = mu.astype(np.float64)
+        z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive
+        z = self.filter(z)
+        self.last_z, self.last_drive = z, drive
+        action = np.array([gait.vx, gait.vy, gait.wz])
+        rows = self.model.decode_raw(z, action)  # (20, 60) feature units
+        contacts = self.model.contacts(z) > self.config.contact_threshold  # (3, 4)
+        return self._plan_from_rows(state, rows, contacts, gait)
+
+    def _plan_from_rows(self, state: RobotState, rows: np.ndarray, contacts: np.ndarray,
+                        gait: GaitParams) -> Plan:
+        horizon = rows.shape[0]
+        dt = 1.0 / RATE_HZ
+        q = rows[:, FEATURE_SLICES["q"]]
+        qd = np.gradient(q, dt, axis=0)
+        twist_base = rows[:, FEATURE_SLICES["cdot"]]
+        dc = rows[:, FEATURE_SLICES["dc"]]
+        # Base pose: yaw and x, y integrated from the measured pose with the decoded twist;
+        # height, roll, pitch from the decoded pose relative to the control frame.
+        yaw = yaw_of_quat(state.base_quat_world) + np.concatenate(
+            [[0.0], np.cumsum(twist_base[:-1, 5]) * dt])
+        cos_y, sin_y = np.cos(yaw), np.sin(yaw)
+        vel_world_xy = np.stack([cos_y * twist_base[:, 0] - sin_y * twist_base[:, 1],
+                                 sin_y * twist_base[:, 0] + cos_y * twist_base[:, 1]], axis=1)
+        pos_xy = state.base_pos_world[:2] + np.concatenate(
+            [np.zeros((1, 2)), np.cumsum(vel_world_xy[:-1], axis=0) * dt])
+        height = self.features._anchor_pos_world[2] + dc[:, 2]  # the control frame's origin
+        base_pos = np.column_stack([pos_xy, height])
+        base_quat = quat_from_rpy(dc[:, 3], dc[:, 4], yaw)
+        # Feet (for logs and plots; the WBC uses the forward kinematics of q).
+        feet_base = rows[:, FEATURE_SLICES["ee"]].reshape(horizon, 4, 3)
+        feet_world = np.stack([base_pos[i] + rotation_matrix_from_quat_wxyz(base_quat[i])
+                               @ feet_base[i].T for i in range(horizon)]).transpose(0, 2, 1)
+        feet_world = feet_world.reshape(horizon, 12)
+        contact = np.vstack([contacts, np.repeat(contacts[-1:], horizon - contacts.shape[0], 0)])
+        self._seq += 1
+        return Plan(k=state.k, seq=self._seq, source="vae", swing_reference="joints",
+                    base_pos_world=base_pos, base_quat_world=base_quat,
+                    base_twist_base=twist_base, q=q, qd=qd, foot_pos_world=feet_world,
+                    foot_vel_world=np.gradient(feet_world, dt, axis=0),
+                    contact=contact.astype(float), gait=gait)
