@@ -23,13 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import butter, lfilter, lfilter_zi
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.drive_signal import DriveSignal
 from shared.features import FEATURE_SLICES, FeatureBuffer
 from shared.messages import GaitParams, Plan, RobotState
 from shared.robots import Robot, rotation_matrix_from_quat_wxyz
+from shared.vae_filter import LatentLowPass
 from shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
@@ -40,27 +40,8 @@ DEFAULT_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"
 @dataclass(frozen=True)
 class VaePlannerConfig:
     model_path: Path = DEFAULT_MODEL
-    latent_cutoff_hz: float = 10.0  # Butterworth cut-off on the latent trajectory (§IV-C)
-    latent_filter_order: int = 2  # second order (§III-B)
+    latent_cutoff_hz: float = 10.0  # 2nd-order Butterworth on the latent trajectory (§IV-C)
     contact_threshold: float = 0.5  # predicted probability above which a foot is in stance
-
-
-class LatentFilter:
-    """A Butterworth low-pass run tick by tick on every latent dimension."""
-
-    def __init__(self, cutoff_hz: float, order: int, rate_hz: float) -> None:
-        self.b, self.a = butter(order, cutoff_hz, fs=rate_hz)
-        self._zi_unit = lfilter_zi(self.b, self.a)[:, None]  # steady state for a unit input
-        self._zi: np.ndarray | None = None
-
-    def reset(self) -> None:
-        self._zi = None
-
-    def __call__(self, z: np.ndarray) -> np.ndarray:
-        if self._zi is None:  # start at steady state on the first sample: no transient
-            self._zi = self._zi_unit * z[None, :]
-        y, self._zi = lfilter(self.b, self.a, z[None, :], axis=0, zi=self._zi)
-        return y[0]
 
 
 def yaw_of_quat(quat_wxyz: np.ndarray) -> float:
@@ -92,7 +73,7 @@ class VaePlanner:
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
         self.drive = DriveSignal(RATE_HZ)
-        self.filter = LatentFilter(config.latent_cutoff_hz, config.latent_filter_order, RATE_HZ)
+        self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
         self.last_z: np.ndarray | None = None  # filtered latent of the last tick (for logs)
@@ -111,7 +92,7 @@ class VaePlanner:
         drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
         z = mu.astype(np.float64)
         z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive
-        z = self.filter(z)
+        z = self.filter.step(z)
         self.last_z, self.last_drive = z, drive
         action = np.array([gait.vx, gait.vy, gait.wz])
         rows = self.model.decode_raw(z, action)  # (20, 60) feature units
@@ -140,9 +121,8 @@ class VaePlanner:
         base_quat = quat_from_rpy(dc[:, 3], dc[:, 4], yaw)
         # Feet (for logs and plots; the WBC uses the forward kinematics of q).
         feet_base = rows[:, FEATURE_SLICES["ee"]].reshape(horizon, 4, 3)
-        feet_world = np.stack([base_pos[i] + rotation_matrix_from_quat_wxyz(base_quat[i])
-                               @ feet_base[i].T for i in range(horizon)]).transpose(0, 2, 1)
-        feet_world = feet_world.reshape(horizon, 12)
+        feet_world = np.stack([base_pos[i] + feet_base[i] @ rotation_matrix_from_quat_wxyz(
+            base_quat[i]).T for i in range(horizon)]).reshape(horizon, 12)
         contact = np.vstack([contacts, np.repeat(contacts[-1:], horizon - contacts.shape[0], 0)])
         self._seq += 1
         return Plan(k=state.k, seq=self._seq, source="vae", swing_reference="joints",
