@@ -197,6 +197,109 @@ def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str) -> N
     _put_message(robot, connect, "reset", {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad})
 
 
+@main.group(invoke_without_command=True)
+@robot_option
+@click.option("--minutes", type=click.FloatRange(min=0.01), default=60.0, show_default=True,
+              help="Minutes of expert trotting to generate.")
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: data/<robot>).")
+@click.option("--episode-s", type=click.FloatRange(min=1.0), default=60.0, show_default=True)
+@click.option("--resample-s", type=click.FloatRange(min=0.5), default=5.0, show_default=True,
+              help="Seconds between twist command resamples.")
+@click.pass_context
+def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: int,
+            out: Path | None, episode_s: float, resample_s: float) -> None:
+    """Generate the VAE's training data with the expert planner (sim + expert + WBC in one
+    process per worker, lockstep); `vaeloco dataset info DIR` summarises one."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from vaeloco.dataset import generate_dataset
+
+    out = out or Path("data") / robot
+    card = generate_dataset(robot, minutes, workers, seed, out, episode_s=episode_s,
+                            resample_s=resample_s)
+    click.echo(f"dataset in {out}: {card.get('episodes_kept', '?')} episodes kept")
+
+
+@dataset.command("info")
+@click.argument("path", type=click.Path(exists=True, file_okay=False, path_type=Path))
+def dataset_info_command(path: Path) -> None:
+    """Summarise a dataset's card."""
+    from vaeloco.dataset import dataset_info
+
+    click.echo(dataset_info(path))
+
+
+@main.command()
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              required=True, help="Dataset folder (episode_*.npz).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Model folder, e.g. models/anymal_b_l125_w256.")
+@click.option("--latent", type=click.IntRange(1, 512), default=125, show_default=True)
+@click.option("--width", type=click.IntRange(8, 2048), default=256, show_default=True)
+@click.option("--n-states", type=click.IntRange(2, 400), default=80, show_default=True,
+              help="Encoder window length N.")
+@click.option("--stride", type=click.IntRange(1, 8), default=2, show_default=True,
+              help="r = f_c / f_enc (2: 200 Hz).")
+@click.option("--steps", type=click.IntRange(1), default=100_000, show_default=True,
+              help="Total gradient steps (a resumed run continues up to this).")
+@click.option("--batch", type=click.IntRange(1), default=256, show_default=True)
+@click.option("--detach-bce", is_flag=True, help="Stop the BCE gradient at z (paper §V-B).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--no-resume", is_flag=True, help="Start over even if a checkpoint exists.")
+@click.option("--device", default="auto", show_default=True, help="auto, cpu or cuda.")
+def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride: int, steps: int,
+          batch: int, detach_bce: bool, seed: int, no_resume: bool, device: str) -> None:
+    """Train (or resume) the VAE on an expert dataset."""
+    from vaeloco.train import train as train_vae
+
+    path = train_vae(data, out, latent=latent, width=width, n_states=n_states, stride=stride,
+                     steps=steps, batch=batch, detach_bce=detach_bce, seed=seed,
+                     resume=not no_resume, device=device)
+    click.echo(f"model: {path}")
+
+
+@main.command()
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              show_default=True)
+@click.option("--swing", "swing_s", type=click.FloatRange(0.05, 1.0), default=0.25,
+              show_default=True, help="Swing duration, s.")
+@click.option("--stance", "stance_s", type=click.FloatRange(0.0, 0.5), default=0.05,
+              show_default=True, help="Full-support time, s.")
+@click.option("--amplitude", type=float, default=None,
+              help="Drive amplitude (default: the dataset's).")
+@click.option("--seconds", type=click.FloatRange(0.1, 60.0), default=4.0, show_default=True)
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG of the decoded joints and the predicted gait diagram.")
+def decode(model_path: Path, swing_s: float, stance_s: float, amplitude: float | None,
+           seconds: float, plot: Path | None) -> None:
+    """Decode a drive signal open loop (no robot) and plot the gait it makes."""
+    from vaeloco.decode import contact_timing, decode_open_loop
+
+    result = decode_open_loop(model_path, swing_s=swing_s, stance_s=stance_s,
+                              amplitude=amplitude, seconds=seconds, plot=plot)
+    click.echo(json.dumps(contact_timing(result.contact_prob), default=float, indent=2))
+    if plot is not None:
+        click.echo(f"plot: {plot}")
+
+
+@main.group()
+def model() -> None:
+    """Inspect trained VAE checkpoints."""
+
+
+@model.command("info")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+def model_info_command(path: Path) -> None:
+    """The model card and the drive and trot dimensions of a checkpoint."""
+    from vaeloco.model_info import model_info
+
+    click.echo(model_info(path))
+
+
 @main.group()
 def gait() -> None:
     """Set or read the gait parameters through the operator."""

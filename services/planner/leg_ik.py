@@ -103,12 +103,16 @@ class LegKinematics:
         return feet, jac
 
     def inverse(self, feet_base: np.ndarray, q_guess: np.ndarray, tol_m: float = 1e-5,
-                max_iterations: int = 20) -> tuple[np.ndarray, np.ndarray, float]:
+                max_iterations: int = 20,
+                quadratic_m: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
         """Joint angles (N, 12) putting the feet at ``feet_base`` (N, 4, 3) by Newton from a guess,
-        the feet Jacobians there (N, 4, 3, 3) and the largest remaining foot error [m].
+        the feet Jacobians (N, 4, 3, 3) of the last iterate and the largest foot error [m] there.
 
         The guess (N, 12) picks the branch (knee direction). Steps are damped and clipped to
         0.3 rad, so a foot out of reach leaves its leg stretched towards it instead of diverging.
+        Iterations stop when the feet are within ``tol_m``, or after a step from within
+        ``quadratic_m`` (Newton's error is then about its square) or below 1e-4 rad; the
+        returned Jacobians and error are those of the angles before that last step.
         """
         target = np.asarray(feet_base, dtype=float).reshape(-1, NUM_LEGS, 3)
         q = np.array(q_guess, dtype=float).reshape(target.shape[0], NUM_LEGS, 3)
@@ -120,16 +124,15 @@ class LegKinematics:
                 break
             jt = np.swapaxes(jac, -1, -2)
             step = np.linalg.solve(jt @ jac + 1e-6 * self._eye, jt @ err[..., None])[..., 0]
-            q = q + np.clip(step, -0.3, 0.3)
-        else:
-            feet, jac = self.forward(q.reshape(-1, 12))
-            error_m = float(np.abs(target - feet).max())
+            step = np.clip(step, -0.3, 0.3)
+            q = q + step
+            if error_m < quadratic_m or np.abs(step).max() < 1e-4:
+                break
         return q.reshape(-1, 12), jac, error_m
 
-    @staticmethod
-    def joint_rates(jac: np.ndarray, feet_vel_base: np.ndarray) -> np.ndarray:
+    def joint_rates(self, jac: np.ndarray, feet_vel_base: np.ndarray) -> np.ndarray:
         """Joint rates (N, 12) giving the feet velocities ``feet_vel_base`` (N, 4, 3) relative to
         the base (base frame), with the Jacobians ``jac`` (N, 4, 3, 3) of :meth:`forward`."""
         vel = np.asarray(feet_vel_base, dtype=float).reshape(jac.shape[0], NUM_LEGS, 3, 1)
         jt = np.swapaxes(jac, -1, -2)  # damped: bounded rates for a stretched leg
-        return np.linalg.solve(jt @ jac + 1e-6 * np.eye(3), jt @ vel)[..., 0].reshape(-1, 12)
+        return np.linalg.solve(jt @ jac + 1e-8 * self._eye, jt @ vel)[..., 0].reshape(-1, 12)

@@ -1,0 +1,158 @@
+"""A trained VAE as one file: weights, config, feature statistics, drive/trot dims, model card.
+
+``save_checkpoint(path, net, stats, ...)`` writes it, ``load_model(path)`` gives a
+:class:`VaeModel` for batch-1 inference in the model's space, the *standardised* features
+(``standardise`` / ``unstandardise`` convert from / to feature units, ``encode_raw`` /
+``decode_raw`` do it for you). Checkpoints load with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
+from shared.vae import VaeConfig, VaeNet
+
+CHECKPOINT_FORMAT = "vaeloco.vae/1"
+
+
+@dataclass
+class LatentInfo:
+    """Where the gait lives in z (found by :mod:`shared.vae_latent`, stored with the weights).
+
+    The drive signal is written as z[drive_dim] = drive_offset + drive_sign * value, value =
+    A sin^3(phi): a positive value swings LF+RH (pair A). ``drive_amplitude`` is the amplitude of
+    z[drive_dim] in the dataset's trot (the step height the data had); ``z_nominal`` the posterior
+    mean of a full-support window of that trot (the other dims during open-loop decoding).
+    """
+
+    drive_dim: int
+    trot_dim: int
+    drive_sign: float
+    drive_offset: float
+    drive_amplitude: float
+    trot_amplitude: float
+    trot_phase_rad: float  # phase of the trot dim's oscillation minus the drive dim's, gait freq.
+    gait_frequency_hz: float
+    z_nominal: list[float]
+    posterior_var: list[float]  # mean posterior variance per dim on the held-out trot
+    mean_var: list[float]  # variance over time of the posterior mean per dim
+    method: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> LatentInfo:
+        return cls(**{k: v for k, v in values.items() if k in cls.__dataclass_fields__})
+
+
+def save_checkpoint(path: Path, net: VaeNet, stats: FeatureStats, anchor: AnchorConfig,
+                    latent: LatentInfo | None = None, card: dict[str, Any] | None = None,
+                    nominal_window: np.ndarray | None = None) -> Path:
+    """Write a self-contained checkpoint (float32 weights, no optimiser state);
+    ``nominal_window``: a standardised held-out window (N, dim) of the trot (full support)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "config": net.config.to_dict(),
+        "state_dict": {k: v.detach().to("cpu", torch.float32).clone()
+                       for k, v in net.state_dict().items()},
+        "feature_mean": torch.as_tensor(stats.mean, dtype=torch.float64),
+        "feature_std": torch.as_tensor(stats.std, dtype=torch.float64),
+        "feature_names": list(FEATURE_NAMES),
+        "anchor": asdict(anchor),
+        "latent": latent.to_dict() if latent is not None else None,
+        "card": card or {},
+        "nominal_window": None if nominal_window is None else
+        torch.as_tensor(nominal_window, dtype=torch.float32),
+    }
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)
+    return path
+
+
+class VaeModel:
+    """Inference wrapper; all arrays numpy, batch 1, standardised feature space."""
+
+    def __init__(self, net: VaeNet, stats: FeatureStats, anchor: AnchorConfig,
+                 latent: LatentInfo | None, card: dict[str, Any],
+                 nominal_window: np.ndarray | None = None) -> None:
+        self.net = net.eval()
+        self.nominal_window = nominal_window  # standardised (N, dim) or None
+        self.config: VaeConfig = net.config
+        self.stats = stats
+        self.anchor = anchor
+        self.latent = latent
+        self.card = card
+        self._mean32 = stats.mean.astype(np.float32)
+        self._std32 = stats.std.astype(np.float32)
+
+    # feature space --------------------------------------------------------------------------
+    def standardise(self, rows: np.ndarray) -> np.ndarray:
+        return self.stats.standardise(rows)
+
+    def unstandardise(self, rows: np.ndarray) -> np.ndarray:
+        return self.stats.unstandardise(rows)
+
+    @staticmethod
+    def feature(rows: np.ndarray, name: str) -> np.ndarray:
+        """One block of x (``q``, ``ee``, ``tau``, ``lambda``, ``cdot``, ``dc``), last axis."""
+        return rows[..., FEATURE_SLICES[name]]
+
+    # the three networks ---------------------------------------------------------------------
+    @torch.inference_mode()
+    def encode(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised X_k (N, dim) -> posterior mean and log-variance (latent,)."""
+        x = torch.from_numpy(np.asarray(window, dtype=np.float32).reshape(1, -1))
+        mu, logvar = self.net.encode(x)
+        return mu[0].numpy(), logvar[0].numpy()
+
+    @torch.inference_mode()
+    def decode(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """z (latent,), action (3,) = (vx, vy, wz) -> standardised rows x_k..x_{k+M} (20, dim)."""
+        zt = torch.from_numpy(np.asarray(z, dtype=np.float32).reshape(1, -1))
+        at = torch.from_numpy(np.asarray(action, dtype=np.float32).reshape(1, -1))
+        return self.net.decode(zt, at)[0].numpy()
+
+    @torch.inference_mode()
+    def contacts(self, z: np.ndarray) -> np.ndarray:
+        """z (latent,) -> feet-in-contact probabilities (J = 3 ticks, 4 feet)."""
+        zt = torch.from_numpy(np.asarray(z, dtype=np.float32).reshape(1, -1))
+        return torch.sigmoid(self.net.contact_logits(zt))[0].numpy()
+
+    # conveniences in feature units -------------------------------------------------------------
+    def encode_raw(self, window_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """X_k in feature units (what :class:`shared.features.FeatureBuffer` gives)."""
+        return self.encode((np.asarray(window_raw, dtype=np.float32) - self._mean32)
+                           / self._std32)
+
+    def decode_raw(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Decoded rows (20, dim) in feature units."""
+        return self.unstandardise(self.decode(z, action).astype(np.float64))
+
+
+def load_model(path: Path | str, num_threads: int | None = 1,
+               device: str = "cpu") -> VaeModel:
+    """Load a checkpoint written by :func:`save_checkpoint`; ``num_threads`` sets torch's
+    intra-op threads (1 is fastest for batch-1 inference on these CPUs; None leaves it)."""
+    if num_threads is not None:
+        torch.set_num_threads(num_threads)
+    payload = torch.load(Path(path), map_location=device, weights_only=True)
+    if payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
+    net = VaeNet(VaeConfig.from_dict(payload["config"]))
+    net.load_state_dict(payload["state_dict"])
+    stats = FeatureStats(payload["feature_mean"].numpy(), payload["feature_std"].numpy())
+    latent = LatentInfo.from_dict(payload["latent"]) if payload.get("latent") else None
+    window = payload.get("nominal_window")
+    return VaeModel(net, stats, AnchorConfig(**payload["anchor"]), latent, payload["card"],
+                    None if window is None else window.numpy())

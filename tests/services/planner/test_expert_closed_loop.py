@@ -1,0 +1,152 @@
+"""The expert in closed loop with the WBC and the MuJoCo sim, one process, lockstep.
+
+Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
+foot positions, base twist), never from the planner. Runs are shorter than the dataset's episodes
+but cover the command ranges: the twist is resampled every 5 s uniformly from COMMAND_RANGES.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from services.planner import expert_metrics
+from services.planner.expert import ExpertPlannerConfig
+from services.planner.expert_loop import MIN_BASE_HEIGHT_M, ExpertLoop
+from shared.episodes import Episode, EpisodeRecorder
+from shared.robots import get_robot
+from vaeloco.dataset import sample_command
+
+DT = 1 / 400
+
+
+@dataclass
+class Run:
+    robot: str
+    config: ExpertPlannerConfig
+    episode: Episode
+    fell: str | None
+
+    @property
+    def feet_z(self) -> np.ndarray:
+        ep = self.episode
+        feet = expert_metrics.feet_world(ep["base_pos_world"], ep["base_quat_world"],
+                                         ep["foot_pos_base"])
+        return feet[:, :, 2]
+
+
+def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: float = 0.075,
+        command: tuple[float, float, float] | None = None,
+        pushes: tuple[tuple[float, float], ...] = ()) -> Run:
+    """Walk for ``seconds``: a fixed ``command`` or one resampled every 5 s; ``pushes`` are
+    (time [s], lateral force [N] along the base's y axis) applied for 0.1 s."""
+    config = ExpertPlannerConfig(swing_s=swing_s, stance_s=stance_s)
+    loop = ExpertLoop(robot, seed=seed, planner_config=config)
+    rng = np.random.default_rng(seed)
+    recorder = EpisodeRecorder()
+    twist = np.zeros(3)
+    push_ticks = {round(t / DT): force for t, force in pushes}
+    fell = None
+    for k in range(round(seconds / DT)):
+        if k % round(5.0 / DT) == 0:
+            twist = np.array(command) if command is not None else sample_command(rng)
+        if k in push_ticks:
+            w, x, y, z = loop.state.base_quat_world
+            yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            lateral = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+            loop.push(push_ticks[k] * lateral, 0.1)
+        state, _, _ = loop.step(config.gait(*twist))
+        recorder.add(state, command_twist=twist)
+        fell = loop.fall_reason()
+        if fell is not None:
+            break
+    return Run(robot, config, recorder.episode(), fell)
+
+
+@pytest.fixture(scope="module")
+def walk_b() -> Run:
+    return run("anymal_b", 30.0, seed=7)
+
+
+@pytest.fixture(scope="module")
+def walk_b_fast() -> Run:
+    return run("anymal_b", 12.0, seed=8, swing_s=0.3, stance_s=0.05)
+
+
+@pytest.fixture(scope="module")
+def walk_c() -> Run:
+    return run("anymal_c", 12.0, seed=9)
+
+
+RUNS = ("walk_b", "walk_b_fast", "walk_c")
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_walks_without_falling(name, request):
+    r: Run = request.getfixturevalue(name)
+    assert r.fell is None, r.fell
+    assert r.episode["base_pos_world"][:, 2].min() > MIN_BASE_HEIGHT_M
+    # It really walked: the commands moved it (several decimetres).
+    travel = np.linalg.norm(np.diff(r.episode["base_pos_world"][:, 0:2], axis=0), axis=1).sum()
+    assert travel > 0.5
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_tracks_the_commanded_twist(name, request):
+    r: Run = request.getfixturevalue(name)
+    ep = r.episode
+    lin, ang = expert_metrics.twist_tracking_errors(ep["t"], ep["base_twist_base"],
+                                                    ep["command_twist"], settle_s=1.0)
+    commands = np.unique(ep["command_twist"], axis=0)
+    print(f"{name}: commands {np.round(commands, 2).tolist()}\n  linear error per window "
+          f"{np.round(lin, 3)} mean {lin.mean():.3f} m/s; yaw {np.round(ang, 3)} mean "
+          f"{ang.mean():.3f} rad/s")
+    assert len(lin) >= 3
+    assert lin.mean() < 0.1
+    assert ang.mean() < 0.15
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_swing_and_full_stance_last_as_commanded(name, request):
+    r: Run = request.getfixturevalue(name)
+    contact = r.episode["contact"]
+    swings = expert_metrics.swing_durations_s(contact, DT)
+    stances = expert_metrics.full_stance_durations_s(contact, DT)
+    print(f"{name}: swing median {np.median(swings):.4f} s (n {swings.size}), full stance "
+          f"median {np.median(stances):.4f} s (n {stances.size})")
+    assert swings.size >= 4 * 6
+    assert abs(np.median(swings) - r.config.swing_s) <= 0.010
+    assert stances.size >= 6
+    assert abs(np.median(stances) - r.config.stance_s) <= 0.010
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_feet_rise_to_the_step_height(name, request):
+    r: Run = request.getfixturevalue(name)
+    apex = expert_metrics.apex_clearances_m(r.feet_z, r.episode["contact"],
+                                            get_robot(r.robot).foot_radius_m, DT)
+    print(f"{name}: apex clearance median {np.median(apex):.4f} m, min {apex.min():.4f}, "
+          f"max {apex.max():.4f} (n {apex.size})")
+    assert apex.size >= 4 * 6
+    assert np.all(np.abs(apex - r.config.step_height_m) <= 0.02)
+
+
+def test_a_lateral_push_of_8_newton_seconds_while_walking_does_not_make_it_fall():
+    # 80 N for 0.1 s along the base's y axis: to the left early in a swing, later to the right.
+    pushes = ((3.3, 80.0), (4.75, -80.0))
+    pushed = run("anymal_b", 7.0, seed=10, command=(0.3, 0.0, 0.0), pushes=pushes)
+    assert pushed.fell is None, pushed.fell
+    # The pushes were felt: against the same walk without them, the lateral velocity jumps.
+    calm = run("anymal_b", 7.0, seed=10, command=(0.3, 0.0, 0.0))
+    t = pushed.episode["t"]
+    dvy = pushed.episode["base_twist_base"][:, 1] - calm.episode["base_twist_base"][:, 1]
+    for t_push, force in pushes:
+        after = (t > t_push) & (t < t_push + 0.3)
+        print(f"push {force:+.0f} N at {t_push} s: lateral velocity change "
+              f"{dvy[after].min():+.2f} .. {dvy[after].max():+.2f} m/s")
+        assert (np.sign(force) * dvy[after]).max() > 0.15
+    # And it walks on at the command.
+    late = t > 6.0
+    assert np.mean(pushed.episode["base_twist_base"][late, 0]) == pytest.approx(0.3, abs=0.1)

@@ -1,0 +1,116 @@
+"""The expert dataset generator: files, card, determinism (in process and with a worker pool),
+dropped episodes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from services.planner.expert_loop import ExpertLoop
+from shared.episodes import STATE_ARRAYS, Episode
+from vaeloco.dataset import COMMAND_RANGES, dataset_info, episode_seed, generate_dataset
+
+EXACT = ("k", "t", "command_twist", "planned_contact", "gait", "contact")
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    """0.2 min (two 6 s episodes) with seed 5: once in this process, once with 2 workers."""
+    first = tmp_path_factory.mktemp("first")
+    second = tmp_path_factory.mktemp("second")
+    card_1 = generate_dataset("anymal_b", 0.2, 1, 5, first, episode_s=6.0, resample_s=2.0,
+                              progress=False)
+    card_2 = generate_dataset("anymal_b", 0.2, 2, 5, second, episode_s=6.0, resample_s=2.0,
+                              progress=False)
+    return first, card_1, second, card_2
+
+
+def test_same_seed_gives_identical_episodes(two_runs):
+    first, _, second, _ = two_runs
+    files = sorted(p.name for p in first.glob("episode_*.npz"))
+    assert files == ["episode_0000.npz", "episode_0001.npz"]
+    assert files == sorted(p.name for p in second.glob("episode_*.npz"))
+    for name in files:
+        a, b = Episode.load(first / name), Episode.load(second / name)
+        assert set(a.arrays) == set(b.arrays)
+        for key in EXACT:
+            assert np.array_equal(a[key], b[key]), key
+        # Floating point: equal but for the last bits (numpy, pinocchio and proxsuite pick SIMD
+        # paths by memory alignment, which varies between processes); the loop damps them.
+        for key in set(a.arrays) - set(EXACT):
+            np.testing.assert_allclose(a[key], b[key], rtol=0.0, atol=1e-6, err_msg=key)
+    # Different episodes are different (seeded from (seed, index)).
+    e0, e1 = Episode.load(first / files[0]), Episode.load(first / files[1])
+    assert not np.array_equal(e0["command_twist"], e1["command_twist"])
+
+
+def test_episode_contents(two_runs):
+    first, card, _, _ = two_runs
+    ep = Episode.load(first / "episode_0000.npz")
+    assert ep.ticks == 2400
+    assert all(name in ep.arrays for name in STATE_ARRAYS)
+    assert ep["q"].shape == (2400, 12) and ep["t"].shape == (2400,)
+    assert ep["command_twist"].shape == (2400, 3)
+    assert ep["planned_contact"].shape == (2400, 4)
+    assert np.allclose(ep["gait"], [0.5, 0.075, 0.10])
+    assert np.array_equal(ep["k"], np.arange(2400))
+    # Commands resampled every 2 s, uniformly inside the ranges.
+    changes = np.flatnonzero(np.any(np.diff(ep["command_twist"], axis=0) != 0, axis=1)) + 1
+    assert changes.tolist() == [800, 1600]
+    for column, (low, high) in enumerate(COMMAND_RANGES.values()):
+        assert low <= ep["command_twist"][:, column].min()
+        assert ep["command_twist"][:, column].max() <= high
+    # The robot trotted: planned and measured contact agree most of the time.
+    agree = (ep["planned_contact"] == ep["contact"]).mean()
+    assert agree > 0.95
+    assert ep.meta["robot"] == "anymal_b" and ep.meta["seed"] == episode_seed(5, 0)
+    assert ep.meta["fell"] is False
+
+
+def test_card(two_runs):
+    first, card, _, card_2 = two_runs
+    on_disk = json.loads((first / "dataset.json").read_text())
+    assert on_disk["counts"] == card["counts"]
+    assert card["parameters"]["seed"] == 5 and card["parameters"]["robot"] == "anymal_b"
+    assert card["parameters"]["gait"] == {"swing_s": 0.5, "stance_s": 0.075,
+                                          "step_height_m": 0.1}
+    assert card["counts"]["episodes_kept"] == 2 and card["counts"]["episodes_dropped"] == 0
+    assert card["counts"]["minutes_kept"] == pytest.approx(0.2)
+    assert [e["seed"] for e in card["episodes"]] == [episode_seed(5, 0), episode_seed(5, 1)]
+    assert card["dropped"] == []
+    for episode in card["episodes"]:
+        assert abs(episode["swing_median_s"] - 0.5) < 0.01
+        assert episode["sim_s_per_wall_s"] > 0
+    distances = card["zmp_support_line_distance_m"]
+    for source in ("executed_centroidal", "executed_com_only", "executed_cop",
+                   "planned_centroidal"):
+        stats = distances[source]
+        assert stats["n"] > 1000
+        assert stats["p5"] <= stats["p50"] <= stats["p95"]
+    assert card["speed"]["sim_s_per_wall_s_per_worker"] > 0
+    # Same data, whatever the number of workers.
+    assert card_2["counts"] == card["counts"]
+    for key, value in distances["planned_centroidal"].items():
+        assert card_2["zmp_support_line_distance_m"]["planned_centroidal"][key] == \
+            pytest.approx(value, abs=1e-6)
+    text = dataset_info(first)
+    assert "2 kept of 2" in text and "swing 0.5 s" in text and "ZMP" in text
+
+
+def test_a_fallen_episode_is_dropped_and_listed(tmp_path, monkeypatch):
+    calls = {"n": 0}
+
+    def falls_after_a_second(self):
+        calls["n"] += 1
+        return "base height 0.1 m < 0.3 m (test)" if calls["n"] >= 400 else None
+
+    monkeypatch.setattr(ExpertLoop, "fall_reason", falls_after_a_second)
+    card = generate_dataset("anymal_b", 0.05, 1, 1, tmp_path, episode_s=3.0, progress=False)
+    assert list(tmp_path.glob("episode_*.npz")) == []
+    assert card["counts"]["episodes_kept"] == 0 and card["counts"]["episodes_dropped"] == 1
+    dropped = card["dropped"][0]
+    assert dropped["index"] == 0 and dropped["fell_at_s"] == pytest.approx(1.0)
+    assert "test" in dropped["reason"]
+    assert "dropped #0" in dataset_info(tmp_path / "dataset.json")

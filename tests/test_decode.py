@@ -1,0 +1,137 @@
+"""Open-loop decoding: a tiny checkpoint decodes and plots; acceptance on the shipped models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.vae_model import load_model
+from tests.test_train import TINY, synthetic_dataset
+from vaeloco.decode import contact_timing, decode_open_loop
+from vaeloco.model_info import model_info
+from vaeloco.train import train
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
+RATE_HZ = 400.0
+DATA_SWING_S = 0.5  # the expert dataset's swing (paper §IV-A)
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("decode")
+    data = synthetic_dataset(root / "data", episodes=3, seconds=4.0)
+    return train(data, root / "tiny", steps=150, eval_every=150, checkpoint_every=150,
+                 work_dir=root / "work", progress=False, **TINY)
+
+
+def test_decode_runs_and_plots(tiny_model: Path, tmp_path) -> None:
+    png = tmp_path / "gait.png"
+    result = decode_open_loop(tiny_model, swing_s=0.3, stance_s=0.05, seconds=1.5, plot=png)
+    ticks = 600
+    assert result.q_rad.shape == (ticks, 12) and result.contact_prob.shape == (ticks, 4)
+    assert result.drive.shape == result.t_s.shape == (ticks,)
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    info = load_model(tiny_model).latent
+    d = info.drive_dim
+    np.testing.assert_allclose(result.z[:, d], info.drive_offset + info.drive_sign * result.drive,
+                               rtol=0, atol=1e-12)
+    others = np.delete(result.z, d, axis=1)
+    assert (others == others[0]).all()  # only the drive dim moves
+    assert np.isfinite(result.q_rad).all()
+
+
+def test_amplitude_zero_decodes_a_constant_pose(tiny_model: Path) -> None:
+    result = decode_open_loop(tiny_model, swing_s=0.3, stance_s=0.05, amplitude=0.0, seconds=1.0)
+    assert (result.drive == 0.0).all()
+    np.testing.assert_array_equal(result.q_rad, np.broadcast_to(result.q_rad[0], (400, 12)))
+
+
+def test_model_info_lists_dims_and_card(tiny_model: Path) -> None:
+    text = model_info(tiny_model)
+    assert "drive dim:" in text and "trot dim:" in text and '"steps": 150' in text
+
+
+def test_contact_timing_on_a_known_schedule() -> None:
+    swing, stance = 40, 10
+    prob = np.ones((20 + 4 * (swing + stance), 4))
+    k = 20
+    for pair in (0, 1, 0, 1):
+        legs = (0, 3) if pair == 0 else (1, 2)
+        prob[k:k + swing, list(legs)] = 0.1
+        k += swing + stance
+    timing = contact_timing(prob, RATE_HZ)
+    assert timing["swing_s"] == [swing / RATE_HZ] * 4
+    assert timing["swing_pairs"] == [0, 1, 0, 1] and timing["alternating"]
+    assert timing["full_support_s"] == [stance / RATE_HZ] * 3
+    assert timing["onset_interval_s"] == pytest.approx([(swing + stance) / RATE_HZ] * 3)
+    assert timing["non_diagonal_fraction"] == 0.0
+
+
+# --- acceptance: the shipped checkpoints ------------------------------------------------------
+
+def shipped(name: str) -> Path:
+    path = MODELS / name / "model.pt"
+    if not path.exists():
+        pytest.skip(f"shipped checkpoint {path} is missing (train it: see models/README.md)")
+    return path
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("swing_s", [0.5, 0.3, 0.15])
+def test_shipped_swings_alternate_with_the_commanded_duration(name: str, swing_s: float) -> None:
+    result = decode_open_loop(shipped(name), swing_s=swing_s, stance_s=0.075, seconds=8 * swing_s
+                              + 1.0)
+    timing = contact_timing(result.contact_prob)
+    assert timing["alternating"] and len(timing["swing_s"]) >= 6, timing
+    assert timing["non_diagonal_fraction"] < 0.02, timing
+    assert np.mean(timing["swing_s"]) == pytest.approx(swing_s, rel=0.10), timing
+    # one pair's swing onset to the other's: swing + stance of the drive signal
+    assert np.mean(timing["onset_interval_s"]) == pytest.approx(swing_s + 0.075, rel=0.05), timing
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_stance_gives_full_support_of_that_length(name: str) -> None:
+    path = shipped(name)
+    lengths = {}
+    for stance_s in (0.0, 0.075, 0.2):
+        timing = contact_timing(decode_open_loop(path, swing_s=0.3, stance_s=stance_s,
+                                                 seconds=4.0).contact_prob)
+        lengths[stance_s] = float(np.mean(timing["full_support_s"] or [0.0]))
+    assert lengths[0.2] == pytest.approx(0.2, abs=0.05), lengths
+    assert lengths[0.075] == pytest.approx(0.075, abs=0.04), lengths
+    assert lengths[0.0] < 0.04 and lengths[0.0] < lengths[0.075] < lengths[0.2], lengths
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_amplitude_zero_stands(name: str) -> None:
+    result = decode_open_loop(shipped(name), swing_s=0.3, stance_s=0.075, amplitude=0.0,
+                              seconds=2.0)
+    assert (result.contact_prob > 0.5).all()
+    assert np.ptp(result.q_rad, axis=0).max() == 0.0
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("swing_s", [0.5, 0.3, 0.15])
+def test_shipped_joint_trajectories_are_smooth(name: str, swing_s: float) -> None:
+    """Finite-difference jerk of the decoded joints (400 Hz) no larger than the 99.9th percentile
+    of the expert data's measured joint jerk (card), time-scaled to the commanded cadence
+    ((0.5 s / swing)^3, the dataset's swing §IV-A)."""
+    path = shipped(name)
+    reference = load_model(path).card["data_q_jerk_radps3"]
+    result = decode_open_loop(path, swing_s=swing_s, stance_s=0.075, seconds=3.0)
+    q = result.q_rad
+    jerk = np.abs(np.diff(q, n=3, axis=0)) * RATE_HZ ** 3
+    assert np.isfinite(jerk).all() and np.ptp(q, axis=0).max() > 0.05  # finite, and it moves
+    bound = reference["p999"] * (DATA_SWING_S / swing_s) ** 3
+    assert jerk.max() <= bound, (jerk.max(), bound)
+
+
+def test_feedback_mode_runs(tiny_model: Path) -> None:
+    result = decode_open_loop(tiny_model, swing_s=0.3, stance_s=0.05, seconds=0.5,
+                              mode="feedback")
+    assert result.q_rad.shape == (200, 12) and np.isfinite(result.q_rad).all()
+    with pytest.raises(ValueError):
+        decode_open_loop(tiny_model, seconds=0.1, mode="nope")

@@ -1,0 +1,84 @@
+"""Training: a tiny model on synthetic periodic data learns; resume continues; metrics logged."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from shared.vae_model import load_model
+from tests.shared.test_features import synthetic_trot_episode
+from vaeloco.train import refresh_latent, split_names, train
+
+TINY = {"latent": 4, "width": 32, "n_states": 8, "stride": 2, "batch": 64}
+
+
+def synthetic_dataset(folder: Path, episodes: int = 4, seconds: float = 5.0) -> Path:
+    """A folder of synthetic trot episodes with different commands (episode_<i>.npz)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(0)
+    for i in range(episodes):
+        vx, wz = rng.uniform(-0.4, 0.4), rng.uniform(-0.3, 0.3)
+        synthetic_trot_episode(seconds=seconds, vx=vx, wz=wz, seed=i).save(
+            folder / f"episode_{i}.npz")
+    (folder / "dataset.json").write_text(json.dumps({"episodes": episodes, "synthetic": True}))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    return synthetic_dataset(tmp_path_factory.mktemp("data"))
+
+
+def read_metrics(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_split_every_tenth_episode_held_out() -> None:
+    names = [f"episode_{i}" for i in range(25)]
+    train_names, val = split_names(names)
+    assert val == ["episode_9", "episode_19"] and len(train_names) == 23
+    assert split_names(["a", "b", "c"]) == (["a", "b"], ["c"])
+
+
+def test_tiny_model_learns_and_writes_metrics_card_checkpoint(dataset: Path, tmp_path) -> None:
+    out = tmp_path / "tiny"
+    path = train(dataset, out, steps=400, eval_every=100, checkpoint_every=200, seed=0,
+                 work_dir=tmp_path / "work", progress=False, **TINY)
+    metrics = read_metrics(out)
+    assert [m["step"] for m in metrics] == [100, 200, 300, 400]
+    for key in ("train_total", "train_mse", "train_kl", "train_bce", "val_mse", "val_kl",
+                "val_bce", "val_contact_accuracy", "val_mse_per_element", "wall_s"):
+        assert all(np.isfinite(m[key]) for m in metrics), key
+    assert metrics[-1]["train_total"] < 0.5 * metrics[0]["train_total"]
+    assert metrics[-1]["val_mse"] < metrics[0]["val_mse"]
+    assert metrics[-1]["val_contact_accuracy"] > 0.8
+    card = json.loads((out / "card.json").read_text())
+    assert card["steps"] == 400 and card["data"]["val_episodes"] == 1
+    assert (out / "card.md").read_text().startswith("# tiny")
+    model = load_model(path)
+    assert model.config.latent == 4 and model.latent is not None
+    assert 0 <= model.latent.drive_dim < 4
+    assert model.nominal_window.shape == (8, 60)
+    info = refresh_latent(path, dataset)  # rediscovery rewrites the same dims into the file
+    assert info is not None and info.drive_dim == model.latent.drive_dim
+    assert "latent_refreshed" in load_model(path).card
+
+
+def test_resume_continues_step_count_and_rng(dataset: Path, tmp_path) -> None:
+    common = dict(eval_every=50, checkpoint_every=50, seed=3, progress=False, **TINY)
+    straight = train(dataset, tmp_path / "a", steps=100, work_dir=tmp_path / "wa", **common)
+    train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", **common)
+    resumed = train(dataset, tmp_path / "b", steps=100, work_dir=tmp_path / "wb", **common)
+    assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50, 100]
+    state = torch.load(tmp_path / "wb" / "state.pt", weights_only=False)
+    assert state["step"] == 100
+    a, b = load_model(straight).net.state_dict(), load_model(resumed).net.state_dict()
+    for key in a:  # same sample order, noise and optimiser state as an uninterrupted run
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+    # no resume: starts again from step 0
+    train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", resume=False, **common)
+    assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50]

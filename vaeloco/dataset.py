@@ -1,0 +1,342 @@
+"""The VAE's training dataset (paper §IV-A): the expert trotting in MuJoCo under random twist
+commands, recorded as episodes.
+
+Each worker process composes SimCore + ExpertPlanner + WbcCore in lockstep (no Zenoh; see
+``services.planner.expert_loop``). An episode starts from the standing pose and lasts
+``episode_s``; every ``resample_s`` the twist command is drawn uniformly from COMMAND_RANGES
+(base frame). Each tick records the RobotState the tick started from, the command in effect
+(``command_twist``), the planner's contact for that tick (``planned_contact``) and the gait
+(swing_s, stance_s, step height) as ``episode_<index>.npz`` (``shared.episodes``). An episode
+in which the robot falls (base below 0.3 m, or a body other than a foot on the ground) is dropped
+and listed in the card. Everything is seeded from (seed, episode index), so a seed gives the same
+arrays whatever the number of workers.
+
+``dataset.json`` (the card) holds the parameters, per-episode seeds and summaries, counts, the
+dropped episodes, the distribution of the ZMP's signed distance to the support line in two-foot
+stance (paper Sec. V-F; ``shared.zmp``) and the generation speed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import multiprocessing as mp
+import queue
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from services.planner import expert_metrics
+from services.planner.expert import ExpertPlannerConfig
+from services.planner.expert_loop import EXPERT_SWING_KP, ExpertLoop
+from shared import zmp
+from shared.episodes import Episode, EpisodeRecorder
+from shared.robots import get_robot
+
+RATE_HZ = 400.0
+DT_S = 1.0 / RATE_HZ
+# Uniform twist command ranges, base frame (the issue's; paper §IV-A samples the twist uniformly).
+COMMAND_RANGES: dict[str, tuple[float, float]] = {
+    "vx_mps": (-0.3, 0.5), "vy_mps": (-0.2, 0.2), "wz_radps": (-0.5, 0.5)}
+PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
+CARD_NAME = "dataset.json"
+PROGRESS_EVERY_TICKS = 400  # a worker reports its progress every simulated second
+
+
+def episode_seed(seed: int, index: int) -> int:
+    """The seed of episode ``index`` of a dataset seeded with ``seed``."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+
+
+def sample_command(rng: np.random.Generator) -> np.ndarray:
+    """(vx [m/s], vy [m/s], wz [rad/s]) drawn uniformly from COMMAND_RANGES."""
+    return np.array([rng.uniform(*bounds) for bounds in COMMAND_RANGES.values()])
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeJob:
+    robot: str
+    index: int
+    seed: int
+    duration_s: float
+    resample_s: float
+    out: str
+
+
+def _distance_summary(values: np.ndarray) -> dict[str, Any]:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {"n": 0}
+    out: dict[str, Any] = {f"p{p}": float(np.percentile(values, p)) for p in PERCENTILES}
+    out.update(mean=float(values.mean()), std=float(values.std()), n=int(values.size))
+    return out
+
+
+def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
+    """Simulate, measure and (unless the robot fell) save one episode; returns its summary
+    with the ZMP distances (arrays, popped by the caller)."""
+    start = time.perf_counter()
+    config = ExpertPlannerConfig()
+    loop = ExpertLoop(job.robot, seed=job.seed, planner_config=config)
+    rng = np.random.default_rng(job.seed)
+    ticks = round(job.duration_s * RATE_HZ)
+    resample_ticks = max(1, round(job.resample_s * RATE_HZ))
+    gait_row = np.array([config.swing_s, config.stance_s, config.step_height_m])
+    recorder = EpisodeRecorder()
+    plan_rows: dict[str, list[np.ndarray]] = {name: [] for name in (
+        "base_pos_world", "base_quat_world", "base_twist_base", "q", "qd", "foot_pos_world",
+        "contact")}
+    commands: list[list[float]] = []
+    command = np.zeros(3)
+    fell: str | None = None
+    reported = 0
+    for k in range(ticks):
+        if k % resample_ticks == 0:
+            command = sample_command(rng)
+            commands.append([k * DT_S, *command.tolist()])
+        state, plan, _ = loop.step(config.gait(*command))
+        recorder.add(state, command_twist=command, planned_contact=plan.contact[0],
+                     gait=gait_row)
+        for name, rows in plan_rows.items():
+            rows.append(getattr(plan, name)[0])
+        fell = loop.fall_reason()
+        if progress is not None and (k + 1) % PROGRESS_EVERY_TICKS == 0:
+            progress.put((k + 1 - reported) * DT_S)
+            reported = k + 1
+        if fell is not None:
+            break
+    if progress is not None:
+        progress.put((ticks - reported) * DT_S)  # the rest, also for a fallen episode
+    wall_s = time.perf_counter() - start
+    summary: dict[str, Any] = {
+        "index": job.index, "seed": job.seed, "duration_s": job.duration_s,
+        "commands": commands, "wall_s": wall_s,
+        "sim_s_per_wall_s": len(recorder) * DT_S / wall_s}
+    if fell is not None:
+        summary.update(fell=True, fell_at_s=len(recorder) * DT_S, reason=fell)
+        return summary
+
+    planner_config = dataclasses.asdict(config)
+    episode = recorder.episode(robot=job.robot, index=job.index, seed=job.seed, fell=False,
+                               rate_hz=RATE_HZ, commands=commands, planner=planner_config,
+                               wbc_swing_kp=EXPERT_SWING_KP)
+    file = Path(job.out) / f"episode_{job.index:04d}.npz"
+    episode.save(file)
+    summary.update(fell=False, file=file.name, ticks=episode.ticks, **_measure(episode, job))
+    summary["zmp"] = _zmp_distances(episode, job.robot,
+                                    {name: np.array(rows) for name, rows in plan_rows.items()})
+    return summary
+
+
+def _measure(episode: Episode, job: EpisodeJob) -> dict[str, float]:
+    """Gait statistics of an episode, from the recorded states."""
+    contact = episode["contact"]
+    feet = expert_metrics.feet_world(episode["base_pos_world"], episode["base_quat_world"],
+                                     episode["foot_pos_base"])
+    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    stances = expert_metrics.full_stance_durations_s(contact, DT_S)
+    apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
+                                            get_robot(job.robot).foot_radius_m, DT_S)
+    lin, ang = expert_metrics.twist_tracking_errors(episode["t"], episode["base_twist_base"],
+                                                    episode["command_twist"])
+
+    def median(values: np.ndarray) -> float | None:
+        return float(np.median(values)) if values.size else None
+
+    return {"swing_median_s": median(swings), "full_stance_median_s": median(stances),
+            "apex_clearance_median_m": median(apex),
+            "twist_error_linear_mps": float(lin.mean()) if lin.size else None,
+            "twist_error_yaw_radps": float(ang.mean()) if ang.size else None}
+
+
+def _zmp_distances(episode: Episode, robot: str,
+                   plan_rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Signed ZMP-to-support-line distances [m] in planned two-foot stance, per ZMP source."""
+    model = get_robot(robot)
+    contact = episode["planned_contact"]
+    feet = expert_metrics.feet_world(episode["base_pos_world"], episode["base_quat_world"],
+                                     episode["foot_pos_base"])
+    args = (episode["base_pos_world"], episode["base_quat_world"], episode["base_twist_base"],
+            episode["q"], episode["qd"], RATE_HZ)
+    sources = {
+        "executed_centroidal": zmp.zmp_from_trajectory(model, *args),
+        "executed_com_only": zmp.zmp_from_trajectory(model, *args,
+                                                     include_angular_momentum=False),
+        "executed_cop": zmp.center_of_pressure(feet, episode["foot_force_world"]),
+    }
+    out = {name: zmp.support_line_distances(point, feet, contact, episode["base_quat_world"])
+           for name, point in sources.items()}
+    planned = zmp.zmp_from_trajectory(
+        model, plan_rows["base_pos_world"], plan_rows["base_quat_world"],
+        plan_rows["base_twist_base"], plan_rows["q"], plan_rows["qd"], RATE_HZ)
+    out["planned_centroidal"] = zmp.support_line_distances(
+        planned, plan_rows["foot_pos_world"], plan_rows["contact"], plan_rows["base_quat_world"])
+    return {name: values[np.isfinite(values)] for name, values in out.items()}
+
+
+def _worker(job: EpisodeJob, progress: Any) -> dict[str, Any]:
+    return run_episode(job, progress)
+
+
+def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: Path,
+                     episode_s: float = 60.0, resample_s: float = 5.0,
+                     progress: bool = True) -> dict:
+    """Generate ``minutes`` of expert trotting as episodes in ``out``; returns the card (also
+    written to ``out / "dataset.json"``). Episodes last ``episode_s`` (the last one the rest)."""
+    if minutes <= 0.0 or episode_s <= 0.0 or resample_s <= 0.0:
+        raise ValueError("minutes, episode_s and resample_s must be > 0")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    get_robot(robot)  # fail early on an unknown name
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    total_s = minutes * 60.0
+    count = math.ceil(total_s / episode_s - 1e-9)
+    jobs = [EpisodeJob(robot, i, episode_seed(seed, i),
+                       min(episode_s, total_s - i * episode_s), resample_s, str(out))
+            for i in range(count)]
+    start = time.perf_counter()
+    bar = tqdm(total=round(total_s, 3), unit="sim-s", desc=f"dataset {robot}",
+               disable=not progress, dynamic_ncols=True)
+    if workers == 1:
+        summaries = [_run_in_process(job, bar) for job in jobs]
+    else:
+        summaries = _run_in_pool(jobs, workers, bar)
+    bar.close()
+    elapsed_s = time.perf_counter() - start
+    card = _card(robot, minutes, workers, seed, episode_s, resample_s, summaries, elapsed_s)
+    (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
+    return card
+
+
+class _BarQueue:
+    """What a worker reports progress to, in-process: the bar itself."""
+
+    def __init__(self, bar: tqdm) -> None:
+        self.bar = bar
+
+    def put(self, sim_s: float) -> None:
+        self.bar.update(sim_s)
+
+
+def _run_in_process(job: EpisodeJob, bar: tqdm) -> dict[str, Any]:
+    return run_episode(job, _BarQueue(bar))
+
+
+def _run_in_pool(jobs: list[EpisodeJob], workers: int, bar: tqdm) -> list[dict[str, Any]]:
+    context = mp.get_context("spawn")
+    with context.Manager() as manager, context.Pool(min(workers, len(jobs))) as pool:
+        progress = manager.Queue()
+        pending = [pool.apply_async(_worker, (job, progress)) for job in jobs]
+        while not all(result.ready() for result in pending):
+            with contextlib.suppress(queue.Empty):
+                bar.update(progress.get(timeout=0.2))
+        while True:  # drain what arrived after the last check
+            try:
+                bar.update(progress.get_nowait())
+            except queue.Empty:
+                break
+        return [result.get() for result in pending]
+
+
+def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
+          resample_s: float, summaries: list[dict[str, Any]], elapsed_s: float) -> dict:
+    config = ExpertPlannerConfig()
+    summaries = sorted(summaries, key=lambda s: s["index"])
+    kept = [s for s in summaries if not s["fell"]]
+    dropped = [s for s in summaries if s["fell"]]
+    distances = {}
+    for s in kept:
+        for name, values in s.pop("zmp").items():
+            distances.setdefault(name, []).append(values)
+    zmp_card = {name: _distance_summary(np.concatenate(chunks))
+                for name, chunks in distances.items()}
+    sim_s = sum(s["ticks"] * DT_S for s in kept) + sum(s["fell_at_s"] for s in dropped)
+    episode_wall_s = sum(s["wall_s"] for s in summaries)
+    return {
+        "name": f"vaeloco expert trot, {robot}",
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "parameters": {
+            "robot": robot, "minutes": minutes, "workers": workers, "seed": seed,
+            "episode_s": episode_s, "resample_s": resample_s, "rate_hz": RATE_HZ,
+            "command_ranges": {k: list(v) for k, v in COMMAND_RANGES.items()},
+            "gait": {"swing_s": config.swing_s, "stance_s": config.stance_s,
+                     "step_height_m": config.step_height_m},
+            "planner": dataclasses.asdict(config),
+            "wbc_swing_kp": EXPERT_SWING_KP,
+            "fall": "base height < 0.3 m, or a body other than a foot touching the ground",
+            "start": ("each episode starts standing; the planner walks its first gait cycle "
+                      f"({config.start_stance_s + 2 * (config.swing_s + config.stance_s):.3f} "
+                      "s) in place whatever the command, then follows it (rate limited)"),
+        },
+        "counts": {
+            "episodes_planned": len(summaries), "episodes_kept": len(kept),
+            "episodes_dropped": len(dropped), "ticks": int(sum(s["ticks"] for s in kept)),
+            "minutes_kept": sum(s["ticks"] for s in kept) * DT_S / 60.0,
+        },
+        "episodes": kept,
+        "dropped": [{"index": s["index"], "seed": s["seed"], "fell_at_s": s["fell_at_s"],
+                     "reason": s["reason"], "commands": s["commands"]} for s in dropped],
+        "zmp_support_line_distance_m": {
+            "note": ("signed distance of the ZMP to the line between the two stance feet in "
+                     "planned two-foot stance (positive towards the base's forward axis); "
+                     "executed_*: from the recorded states (centroidal = full centroidal "
+                     "dynamics, equal to the CoP by physics; com_only = without the angular "
+                     "momentum), planned_centroidal: of the plans' current-tick references"),
+            **zmp_card},
+        "speed": {
+            "sim_s": sim_s, "wall_s": elapsed_s,
+            "sim_s_per_wall_s_per_worker": sim_s / episode_wall_s if episode_wall_s else None,
+            "sim_s_per_wall_s_overall": sim_s / elapsed_s if elapsed_s else None,
+        },
+    }
+
+
+def dataset_info(path: Path) -> str:
+    """A human-readable summary of a dataset card (``path``: the folder or its json)."""
+    path = Path(path)
+    card_path = path / CARD_NAME if path.is_dir() else path
+    card = json.loads(card_path.read_text())
+    p, c, speed = card["parameters"], card["counts"], card["speed"]
+    gait = p["gait"]
+    lines = [
+        f"{card['name']}  ({card_path})",
+        f"  created {card['created']}, seed {p['seed']}, {p['workers']} worker(s)",
+        f"  gait: swing {gait['swing_s']} s, full stance {gait['stance_s']} s, step height "
+        f"{gait['step_height_m']} m; commands resampled every {p['resample_s']} s from "
+        + ", ".join(f"{k} {v}" for k, v in p["command_ranges"].items()),
+        f"  episodes: {c['episodes_kept']} kept of {c['episodes_planned']} "
+        f"({c['minutes_kept']:.2f} min, {c['ticks']} ticks at {p['rate_hz']:.0f} Hz), "
+        f"{c['episodes_dropped']} dropped",
+    ]
+    for d in card["dropped"]:
+        lines.append(f"    dropped #{d['index']} (seed {d['seed']}): fell at "
+                     f"{d['fell_at_s']:.2f} s, {d['reason']}")
+    episodes = card["episodes"]
+    if episodes:
+        def mean_of(key: str) -> float:
+            values = [e[key] for e in episodes if e.get(key) is not None]
+            return float(np.mean(values)) if values else float("nan")
+
+        lines.append(f"  gait measured (mean of episode medians): swing "
+                     f"{mean_of('swing_median_s'):.4f} s, full stance "
+                     f"{mean_of('full_stance_median_s'):.4f} s, apex clearance "
+                     f"{mean_of('apex_clearance_median_m'):.3f} m")
+        lines.append(f"  twist tracking error (mean): {mean_of('twist_error_linear_mps'):.3f} "
+                     f"m/s, {mean_of('twist_error_yaw_radps'):.3f} rad/s")
+    lines.append("  ZMP to support line [mm] (p5 / p50 / p95, n):")
+    for name, stats in card["zmp_support_line_distance_m"].items():
+        if name == "note" or not stats.get("n"):
+            continue
+        lines.append(f"    {name:22s} {1e3 * stats['p5']:7.2f} {1e3 * stats['p50']:7.2f} "
+                     f"{1e3 * stats['p95']:7.2f}  ({stats['n']})")
+    per_worker = speed.get("sim_s_per_wall_s_per_worker")
+    lines.append(f"  speed: {per_worker:.2f} sim-s per wall-s per worker, "
+                 f"{speed['wall_s']:.0f} s wall" if per_worker else "  speed: n/a")
+    return "\n".join(lines)

@@ -1,0 +1,411 @@
+"""Training the VAE on the expert dataset (paper §III, §IV-B): ``train(data=..., out=...)``.
+
+Data: every ``episode_*.npz`` in ``data`` (episodes whose meta says ``fell`` are skipped). The
+features of each episode are computed once (:func:`shared.features.episode_features`),
+standardised with the training episodes' statistics and concatenated; a training sample is an
+(episode, k) pair drawn uniformly over all valid k (full N-row history behind k, 20 rows ahead):
+window = X_k, action = the commanded twist at k, targets = rows k..k+19, contacts = the feet in
+contact at k, k+1, k+2: the expert's *planned* contact schedule (``planned_contact``, what the
+controller is asked to do; the predictor's output plays that role, §III) unless
+``contact_target="measured"`` (the ``contact`` the robot measured).
+
+Held out: every 10th episode in sorted order (positions 9, 19, ...; at least one), so the split
+stays put when the dataset grows. Statistics, split and RNG live in the training state, so a
+resumed run continues exactly (step count, optimiser, both generators, wall time).
+
+Files: ``out/model.pt`` (the shipped checkpoint, rewritten at every checkpoint), ``out/card.json``
+and ``out/card.md`` (model card), ``out/metrics.jsonl`` (one line per evaluation);
+``work_dir/state.pt`` (resumable training state with the optimiser; default
+``runs/train/<out name>``, not in git).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from shared.episodes import Episode
+from shared.features import (
+    AnchorConfig,
+    FeatureStats,
+    encoder_windows,
+    episode_features,
+    torque_limit_nm,
+    window_offsets,
+)
+from shared.vae import VaeConfig, VaeNet, vae_loss
+from shared.vae_latent import centre_offset, find_latent_dims, posterior
+from shared.vae_model import LatentInfo, save_checkpoint
+
+VAL_EVERY = 10  # every 10th episode is held out (10 %)
+VAL_WINDOWS = 4096  # fixed held-out sample for the metrics
+
+
+@dataclass
+class EpisodeArrays:
+    """One episode's training arrays (raw features)."""
+
+    name: str
+    features: np.ndarray  # (T, 60) feature units
+    action: np.ndarray  # (T, 3) commanded vx, vy, wz
+    contact: np.ndarray  # (T, 4) contact target
+
+
+def episode_paths(data: Path) -> list[Path]:
+    paths = sorted(Path(data).glob("episode_*.npz"), key=lambda p: (len(p.stem), p.stem))
+    if not paths:
+        raise FileNotFoundError(f"no episode_*.npz in {data}")
+    return paths
+
+
+def load_episode(path: Path, anchor: AnchorConfig, contact_target: str) -> EpisodeArrays | None:
+    """Features of one episode, or None if it should not be trained on (fell)."""
+    episode = Episode.load(path)
+    if episode.meta.get("fell"):
+        return None
+    robot = episode.meta.get("robot", "anymal_b")
+    features = episode_features(episode.arrays, torque_limit_nm(robot), anchor)
+    ticks = episode.ticks
+    action = episode.arrays.get("command_twist", np.zeros((ticks, 3)))
+    if contact_target == "planned" and "planned_contact" in episode.arrays:
+        contact = episode.arrays["planned_contact"]
+    elif contact_target in ("planned", "measured"):
+        contact = episode.arrays["contact"]
+    else:
+        raise ValueError(f"contact_target must be 'planned' or 'measured', not {contact_target}")
+    return EpisodeArrays(path.stem, features, np.asarray(action, float),
+                         (np.asarray(contact) > 0.5).astype(np.float64))
+
+
+def split_names(names: list[str]) -> tuple[list[str], list[str]]:
+    """(train, val): every VAL_EVERY-th name in order is held out, at least one if > 1."""
+    val = [n for i, n in enumerate(names) if i % VAL_EVERY == VAL_EVERY - 1]
+    if not val and len(names) > 1:
+        val = [names[-1]]
+    return [n for n in names if n not in val], val
+
+
+class WindowSampler:
+    """Concatenated standardised episodes with the valid k of each; builds batches by indexing."""
+
+    def __init__(self, episodes: list[EpisodeArrays], stats: FeatureStats, config: VaeConfig,
+                 device: torch.device) -> None:
+        history = (config.n_states - 1) * config.stride
+        ahead = max(config.horizon, config.contact_ticks) - 1
+        feats, actions, contacts, valid = [], [], [], []
+        offset = 0
+        for ep in episodes:
+            ticks = ep.features.shape[0]
+            if ticks > history + ahead:
+                feats.append(stats.standardise(ep.features))
+                actions.append(ep.action)
+                contacts.append(ep.contact)
+                valid.append(offset + np.arange(history, ticks - ahead))
+                offset += ticks
+        if not valid:
+            raise ValueError("no episode is long enough for one training window")
+        self.features = torch.as_tensor(np.concatenate(feats), dtype=torch.float32, device=device)
+        self.action = torch.as_tensor(np.concatenate(actions), dtype=torch.float32, device=device)
+        self.contact = torch.as_tensor(np.concatenate(contacts), dtype=torch.float32,
+                                       device=device)
+        self.valid = torch.as_tensor(np.concatenate(valid), device=device)
+        self.window_offsets = torch.as_tensor(window_offsets(config.n_states, config.stride),
+                                              device=device)
+        self.horizon_offsets = torch.arange(config.horizon, device=device)
+        self.contact_offsets = torch.arange(config.contact_ticks, device=device)
+
+    def __len__(self) -> int:
+        return int(self.valid.numel())
+
+    def batch(self, rows: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """(windows, action, targets, contacts) at global rows ``rows``."""
+        return (self.features[rows[:, None] + self.window_offsets],
+                self.action[rows],
+                self.features[rows[:, None] + self.horizon_offsets],
+                self.contact[rows[:, None] + self.contact_offsets])
+
+    def sample(self, batch: int, generator: torch.Generator) -> tuple[torch.Tensor, ...]:
+        pick = torch.randint(len(self), (batch,), generator=generator)
+        return self.batch(self.valid[pick.to(self.valid.device)])
+
+
+def pick_device(device: str) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+@torch.no_grad()
+def evaluate(net: VaeNet, sampler: WindowSampler, rows: torch.Tensor,
+             chunk: int = 1024) -> dict[str, float]:
+    """Held-out loss terms at z = posterior mean, plus the per-element MSE (standardised)."""
+    net.eval()
+    sums: dict[str, float] = {}
+    for start in range(0, rows.numel(), chunk):
+        part = rows[start:start + chunk]
+        terms = vae_loss(net, *sampler.batch(part), sample=False).scalars()
+        for name, value in terms.items():
+            sums[name] = sums.get(name, 0.0) + value * part.numel()
+    net.train()
+    out = {f"val_{k}": v / rows.numel() for k, v in sums.items()}
+    cfg = net.config
+    per_sample = {"sum": cfg.horizon * cfg.state_dim, "row": cfg.state_dim, "mean": 1}
+    out["val_mse_per_element"] = out["val_mse"] / per_sample[cfg.mse_reduction]
+    return out
+
+
+def discover_latent(net: VaeNet, episode: EpisodeArrays, stats: FeatureStats,
+                    max_ticks: int = 8000) -> tuple[LatentInfo | None, np.ndarray | None]:
+    """Drive / trot dims from consecutive windows of one held-out episode (shared.vae_latent),
+    and the nominal (full-support) window."""
+    cfg = net.config
+    history = (cfg.n_states - 1) * cfg.stride
+    ticks = min(episode.features.shape[0], history + max_ticks)
+    if ticks - history < 200:
+        return None, None
+    feats = stats.standardise(episode.features[:ticks])
+    ks = np.arange(history, ticks)
+    windows = encoder_windows(feats, ks, cfg.n_states, cfg.stride)
+    mu, logvar = posterior(net, windows)
+    try:
+        info = find_latent_dims(mu, logvar, episode.contact[ks])
+    except ValueError:
+        return None, None
+    info = centre_offset(net, info)
+    return info, windows[info.extra["nominal_index"]]
+
+
+def q_jerk_stats(episodes: list[EpisodeArrays]) -> dict[str, float]:
+    """Finite-difference jerk [rad/s^3] of the measured joint angles (the smoothness the expert's
+    data has, a reference for decoded trajectories): percentiles over all joints and ticks."""
+    jerk = np.concatenate([np.abs(np.diff(ep.features[:, :12], n=3, axis=0)).ravel()
+                           for ep in episodes]) * 400.0 ** 3
+    return {"p99": float(np.percentile(jerk, 99)), "p999": float(np.percentile(jerk, 99.9)),
+            "max": float(jerk.max())}
+
+
+def write_card(out: Path, card: dict[str, Any]) -> None:
+    """card.json plus a short human-readable card.md."""
+    (out / "card.json").write_text(json.dumps(card, indent=2) + "\n")
+    val = card.get("val", {})
+    latent = card.get("latent") or {}
+    lines = [
+        f"# {card['name']}", "",
+        f"VAE-Loco planner VAE (paper §III, §IV-B), latent {card['config']['latent']}, "
+        f"width {card['config']['width']}, N {card['config']['n_states']}, "
+        f"r {card['config']['stride']}, detach_bce {card['config']['detach_bce']}.", "",
+        f"- data: `{card['data']['path']}`: {card['data']['train_episodes']} train / "
+        f"{card['data']['val_episodes']} held-out episodes, {card['data']['train_hours']:.2f} h "
+        f"of training data; contact target `{card['data']['contact_target']}`",
+        f"- training: {card['steps']} steps at batch {card['batch']} (paper: 1e6), "
+        f"{card['wall_s'] / 3600:.2f} h wall on {card['device']}, "
+        f"{card['step_time_ms']:.1f} ms/step, seed {card['seed']}",
+        f"- train loss (last {card['train']['steps_averaged']} steps): total "
+        f"{card['train']['total']:.2f}, MSE {card['train']['mse']:.2f}, KL "
+        f"{card['train']['kl']:.2f}, BCE {card['train']['bce']:.3f}",
+        f"- held-out (z = posterior mean, {card['val_windows']} windows): MSE "
+        f"{val.get('val_mse', float('nan')):.2f} (loss term, mse_reduction "
+        f"'{card['config'].get('mse_reduction', 'sum')}'), "
+        f"{val.get('val_mse_per_element', float('nan')):.4f} per element (standardised units), "
+        f"KL {val.get('val_kl', float('nan')):.2f}, BCE {val.get('val_bce', float('nan')):.3f}, "
+        f"contact accuracy {100 * val.get('val_contact_accuracy', float('nan')):.2f} %",
+    ]
+    if latent:
+        lines.append(
+            f"- latent: drive dim {latent['drive_dim']} (sign {latent['drive_sign']:+.0f}, "
+            f"offset {latent['drive_offset']:.3f}, amplitude {latent['drive_amplitude']:.3f}), "
+            f"trot dim {latent['trot_dim']} (phase {latent['trot_phase_rad']:+.2f} rad rel. "
+            f"drive), gait frequency {latent['gait_frequency_hz']:.3f} Hz")
+    lines += ["", f"Written {card['updated']}. Metrics per evaluation: `metrics.jsonl`.", ""]
+    (out / "card.md").write_text("\n".join(lines))
+
+
+def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_states: int = 80,
+          stride: int = 2, steps: int = 100_000, batch: int = 256, lr: float = 1e-3,
+          beta: float = 1.0, gamma: float = 0.5, detach_bce: bool = False,
+          mse_reduction: str = "row", bce_reduction: str = "sum", seed: int = 0,
+          resume: bool = True, eval_every: int = 1000, checkpoint_every: int = 5000,
+          contact_target: str = "planned", device: str = "auto", threads: int | None = 1,
+          work_dir: Path | None = None, name: str | None = None,
+          progress: bool = True) -> Path:
+    """Train (or resume) a VAE; returns the path of the shipped checkpoint ``out/model.pt``.
+
+    ``steps`` is the total: a resumed run continues from its saved step up to it.
+    """
+    if threads is not None:
+        torch.set_num_threads(threads)
+    data, out = Path(data), Path(out)
+    name = name or out.name
+    work_dir = Path(work_dir) if work_dir is not None else Path("runs") / "train" / name
+    out.mkdir(parents=True, exist_ok=True)
+    work_dir.mkdir(parents=True, exist_ok=True)
+    state_path = work_dir / "state.pt"
+    dev = pick_device(device)
+    config = VaeConfig(latent=latent, width=width, n_states=n_states, stride=stride, beta=beta,
+                       gamma=gamma, detach_bce=detach_bce, mse_reduction=mse_reduction,
+                       bce_reduction=bce_reduction)
+    anchor = AnchorConfig()
+    state = torch.load(state_path, map_location="cpu", weights_only=False) \
+        if resume and state_path.exists() else None
+    if state is not None:
+        config = VaeConfig.from_dict(state["config"])
+        anchor = AnchorConfig(**state["anchor"])
+        contact_target = state["contact_target"]
+
+    episodes = {}
+    skipped = []
+    for path in episode_paths(data):
+        ep = load_episode(path, anchor, contact_target)
+        if ep is None:
+            skipped.append(path.stem)
+        else:
+            episodes[ep.name] = ep
+    if state is not None:
+        val_names = [n for n in state["val_names"] if n in episodes]
+        train_names = [n for n in episodes if n not in val_names]
+        stats = FeatureStats(np.asarray(state["stats_mean"]), np.asarray(state["stats_std"]))
+    else:
+        train_names, val_names = split_names(list(episodes))
+        stats = FeatureStats.from_rows(np.concatenate([episodes[n].features for n in
+                                                       train_names]))
+    if not val_names:
+        raise ValueError("need at least two usable episodes (one held out)")
+
+    torch.manual_seed(seed)
+    net = VaeNet(config).to(dev)
+    optimizer = torch.optim.Adam(net.parameters(), lr=lr)
+    sample_gen = torch.Generator().manual_seed(seed)
+    noise_gen = torch.Generator(device=dev).manual_seed(seed + 1)
+    step, wall_s = 0, 0.0
+    if state is not None:
+        net.load_state_dict(state["net"])
+        optimizer.load_state_dict(state["optimizer"])
+        sample_gen.set_state(state["sample_gen"])
+        noise_gen.set_state(state["noise_gen"])
+        step, wall_s = int(state["step"]), float(state["wall_s"])
+
+    train_set = WindowSampler([episodes[n] for n in train_names], stats, config, dev)
+    val_set = WindowSampler([episodes[n] for n in val_names], stats, config, dev)
+    val_gen = torch.Generator().manual_seed(12345)
+    val_pick = torch.randperm(len(val_set), generator=val_gen)[:VAL_WINDOWS]
+    val_rows = val_set.valid[val_pick.to(val_set.valid.device)]
+    longest_val = max((episodes[n] for n in val_names), key=lambda e: e.features.shape[0])
+    train_ticks = sum(episodes[n].features.shape[0] for n in train_names)
+    data_info = {"path": str(data), "train_episodes": len(train_names),
+                 "val_episodes": len(val_names), "skipped_fell": skipped,
+                 "train_hours": train_ticks / 400.0 / 3600.0, "train_windows": len(train_set),
+                 "contact_target": contact_target}
+    jerk_ref = q_jerk_stats([episodes[n] for n in val_names])
+    metrics_path = out / "metrics.jsonl"
+    if state is None and metrics_path.exists():
+        metrics_path.unlink()
+    elif metrics_path.exists():  # drop evaluations newer than the state we resume from
+        kept = [line for line in metrics_path.read_text().splitlines()
+                if line and json.loads(line)["step"] <= step]
+        metrics_path.write_text("".join(line + "\n" for line in kept))
+
+    def save(final: bool, train_avg: dict[str, float], val: dict[str, float]) -> None:
+        torch.save({"config": config.to_dict(), "anchor": anchor.__dict__, "net": net.state_dict(),
+                    "optimizer": optimizer.state_dict(), "sample_gen": sample_gen.get_state(),
+                    "noise_gen": noise_gen.get_state(), "step": step, "wall_s": wall_s,
+                    "val_names": val_names, "train_names": train_names,
+                    "stats_mean": stats.mean.tolist(), "stats_std": stats.std.tolist(),
+                    "contact_target": contact_target, "seed": seed}, work_dir / "state.tmp")
+        (work_dir / "state.tmp").replace(state_path)
+        info, nominal_window = discover_latent(net, longest_val, stats)
+        card = {"name": name, "config": config.to_dict(), "data": data_info, "steps": step,
+                "target_steps": steps, "final": final, "batch": batch, "lr": lr, "seed": seed,
+                "wall_s": wall_s, "step_time_ms": 1e3 * wall_s / max(step, 1),
+                "device": str(dev) if dev.type == "cuda" else f"cpu ({threads} thread)",
+                "train": train_avg, "val": val, "val_windows": int(val_rows.numel()),
+                "latent": None if info is None else
+                {k: v for k, v in info.to_dict().items()
+                 if k not in ("z_nominal", "posterior_var", "mean_var", "extra")},
+                "latent_source": f"held-out episode {longest_val.name}",
+                "data_q_jerk_radps3": jerk_ref,
+                "torch": str(torch.__version__),
+                "updated": datetime.now(UTC).isoformat(timespec="seconds")}
+        save_checkpoint(out / "model.pt", net, stats, anchor, info, card, nominal_window)
+        write_card(out, card)
+
+    net.train()
+    sums: dict[str, float] = {}
+    count = 0
+    last_train: dict[str, float] = {}
+    last_val: dict[str, float] = {}
+    bar = tqdm(total=steps, initial=step, desc=name, dynamic_ncols=True,
+               disable=not progress, mininterval=1.0 if sys.stderr.isatty() else 30.0)
+    tick = time.perf_counter()
+    while step < steps:
+        terms = vae_loss(net, *train_set.sample(batch, sample_gen), sample=True,
+                         generator=noise_gen)
+        optimizer.zero_grad(set_to_none=True)
+        terms.total.backward()
+        optimizer.step()
+        step += 1
+        scalars = terms.scalars()
+        for key, value in scalars.items():
+            sums[key] = sums.get(key, 0.0) + value
+        count += 1
+        bar.update(1)
+        if not math.isfinite(scalars["total"]):
+            raise FloatingPointError(f"loss is {scalars['total']} at step {step}")
+        if step % eval_every == 0 or step == steps:
+            now = time.perf_counter()
+            wall_s += now - tick
+            tick = now
+            last_train = {k: v / count for k, v in sums.items()}
+            last_train["steps_averaged"] = count
+            last_val = evaluate(net, val_set, val_rows)
+            record = {"step": step, "wall_s": round(wall_s, 2),
+                      **{f"train_{k}": v for k, v in last_train.items()}, **last_val}
+            with metrics_path.open("a") as f:
+                f.write(json.dumps(record) + "\n")
+            bar.set_postfix(loss=f"{last_train['total']:.1f}",
+                            val_mse=f"{last_val['val_mse_per_element']:.4f}",
+                            acc=f"{last_val['val_contact_accuracy']:.3f}")
+            sums, count = {}, 0
+            if step % checkpoint_every == 0 or step == steps:
+                save(step == steps, last_train, last_val)
+                tick = time.perf_counter()
+    bar.close()
+    if not last_val:  # nothing left to do (resumed at the target): refresh the export
+        last_val = evaluate(net, val_set, val_rows)
+        save(True, {"steps_averaged": 0, "total": math.nan, "mse": math.nan, "kl": math.nan,
+                    "bce": math.nan, "contact_accuracy": math.nan}, last_val)
+    return out / "model.pt"
+
+
+def refresh_latent(model_path: Path, data: Path) -> LatentInfo | None:
+    """Re-run the drive / trot discovery of a checkpoint on the longest held-out episode of
+    ``data`` (same split rule as training) and rewrite the checkpoint and its card."""
+    from shared.vae_model import load_model
+
+    model_path = Path(model_path)
+    model = load_model(model_path, num_threads=None)
+    contact_target = model.card.get("data", {}).get("contact_target", "planned")
+    _, val_names = split_names([p.stem for p in episode_paths(data)])
+    episodes = [load_episode(Path(data) / f"{n}.npz", model.anchor, contact_target)
+                for n in val_names]
+    longest = max((e for e in episodes if e is not None), key=lambda e: e.features.shape[0])
+    info, nominal_window = discover_latent(model.net, longest, model.stats)
+    card = dict(model.card)
+    card["latent"] = None if info is None else {
+        k: v for k, v in info.to_dict().items()
+        if k not in ("z_nominal", "posterior_var", "mean_var", "extra")}
+    card["latent_source"] = f"held-out episode {longest.name}"
+    card["data_q_jerk_radps3"] = q_jerk_stats([e for e in episodes if e is not None])
+    card["latent_refreshed"] = datetime.now(UTC).isoformat(timespec="seconds")
+    save_checkpoint(model_path, model.net, model.stats, model.anchor, info, card, nominal_window)
+    write_card(model_path.parent, card)
+    return info
