@@ -242,6 +242,16 @@ class Publisher:
     def put(self, msg: Message) -> None:
         self.put_bytes(encode(msg))
 
+    def wait_for_subscribers(self, timeout_s: float) -> bool:
+        """Block until Zenoh routes this key to at least one subscriber (False on timeout), so
+        that the first samples of a stream are not sent before the network knows who listens."""
+        deadline = time.monotonic() + timeout_s
+        while not self._pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
     def put_bytes(self, payload: bytes) -> None:
         self._pub.put(payload, attachment=_SEND_TIME.pack(time.time_ns()))
         if self._counters is not None:

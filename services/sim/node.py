@@ -27,6 +27,7 @@ from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.sim")
 CATCH_UP_LIMIT_S = 0.1  # further behind than this, real time re-anchors instead of racing
+STARTUP_WAIT_S = 2.0  # how long the first state waits for the network to know its subscribers
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,10 @@ class SimNode:
                      else round(self.config.duration_s * self.config.sim.control_rate_hz))
         runtime.mode = core.mode.value
         runtime.ready()
+        # Whoever started before the sim (recorder, controller) gets the stream from tick 0.
+        if not self._state_pub.wait_for_subscribers(STARTUP_WAIT_S):
+            log.info("no subscriber to %s after %.0f s: starting anyway", runtime.keys.state,
+                     STARTUP_WAIT_S)
         self._state_pub.put(core.state)
         next_tick_s = time.monotonic() + dt_s
         while runtime.running and (max_ticks is None or core.k < max_ticks):

@@ -26,10 +26,10 @@ def test_killed_recorder_loses_at_most_the_last_second(tmp_path):
             with lock:
                 latest["k"] = state.k
 
-        sub = session.declare_subscriber(keys.state, on_state)
         recorder = procs.start("run", "recorder", "--out", str(tmp_path), "--file-name",
                                "killed.mcap")
         wait_alive(session, keys.alive("recorder"))
+        sub = session.declare_subscriber(keys.state, on_state)
         procs.start("run", "sim", "--duration", "8")
         wait_alive(session, keys.alive("sim"))
         time.sleep(4.0)
