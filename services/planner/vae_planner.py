@@ -18,7 +18,6 @@ consulted in this mode.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +25,12 @@ import numpy as np
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.drive_signal import DriveSignal
-from shared.features import FEATURE_SLICES, FeatureBuffer
+from shared.features import (
+    FEATURE_SLICES,
+    FeatureBuffer,
+    quat_from_roll_pitch_yaw,
+    roll_pitch_yaw,
+)
 from shared.messages import GaitParams, Plan, RobotState
 from shared.robots import Robot, rotation_matrix_from_quat_wxyz
 from shared.vae_filter import LatentLowPass
@@ -42,20 +46,6 @@ class VaePlannerConfig:
     model_path: Path = DEFAULT_MODEL
     latent_cutoff_hz: float = 10.0  # 2nd-order Butterworth on the latent trajectory (§IV-C)
     contact_threshold: float = 0.5  # predicted probability above which a foot is in stance
-
-
-def yaw_of_quat(quat_wxyz: np.ndarray) -> float:
-    w, x, y, z = quat_wxyz
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def quat_from_rpy(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """(H, 4) w x y z from ZYX Euler angles (rad)."""
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
 
 
 class VaePlanner:
@@ -109,7 +99,7 @@ class VaePlanner:
         dc = rows[:, FEATURE_SLICES["dc"]]
         # Base pose: yaw and x, y integrated from the measured pose with the decoded twist;
         # height, roll, pitch from the decoded pose relative to the control frame.
-        yaw = yaw_of_quat(state.base_quat_world) + np.concatenate(
+        yaw = roll_pitch_yaw(state.base_quat_world)[2] + np.concatenate(
             [[0.0], np.cumsum(twist_base[:-1, 5]) * dt])
         cos_y, sin_y = np.cos(yaw), np.sin(yaw)
         vel_world_xy = np.stack([cos_y * twist_base[:, 0] - sin_y * twist_base[:, 1],
@@ -118,7 +108,7 @@ class VaePlanner:
             [np.zeros((1, 2)), np.cumsum(vel_world_xy[:-1], axis=0) * dt])
         height = self.features._anchor_pos_world[2] + dc[:, 2]  # the control frame's origin
         base_pos = np.column_stack([pos_xy, height])
-        base_quat = quat_from_rpy(dc[:, 3], dc[:, 4], yaw)
+        base_quat = quat_from_roll_pitch_yaw(dc[:, 3], dc[:, 4], yaw)
         # Feet (for logs and plots; the WBC uses the forward kinematics of q).
         feet_base = rows[:, FEATURE_SLICES["ee"]].reshape(horizon, 4, 3)
         feet_world = np.stack([base_pos[i] + feet_base[i] @ rotation_matrix_from_quat_wxyz(
