@@ -93,6 +93,16 @@ def roll_pitch_yaw(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def quat_from_roll_pitch_yaw(roll: np.ndarray, pitch: np.ndarray,
+                             yaw: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions w x y z from ZYX Euler angles [rad]; inverse of roll_pitch_yaw."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
+
+
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
     """Wrap to (-pi, pi]."""
     return np.pi - np.mod(np.pi - angle_rad, 2.0 * np.pi)

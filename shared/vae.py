@@ -35,6 +35,9 @@ from shared.features import CONTACT_TICKS, HORIZON_ROWS, N_STATES, STATE_DIM, ST
 
 ACTION_DIM = 3  # vx, vy [m/s], wz [rad/s] in the base frame (§III)
 FEET = 4
+# ours: the log-variance is clamped so that a sampled z cannot explode (a 6-dim model diverged at
+# step 59k without it): sigma in [0.0067, 2.7], the prior's 1 inside
+LOGVAR_MIN, LOGVAR_MAX = -10.0, 2.0
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,7 @@ class VaeNet(nn.Module):
     def encode(self, windows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, N, dim) or (B, N*dim) -> mean, log-variance (B, latent)."""
         mu, logvar = self.encoder(windows.reshape(windows.shape[0], -1)).chunk(2, dim=-1)
-        return mu, logvar
+        return mu, logvar.clamp(LOGVAR_MIN, LOGVAR_MAX)
 
     def decode(self, z: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(B, latent), (B, 3) -> future rows (B, horizon, dim)."""

@@ -19,10 +19,13 @@ its contact schedule. Decisions (ours, documented in the card):
   largest amplitude, the one whose phase relative to d is closest to +-pi/2; its amplitude and
   phase at f and its mean (``extra["centre"]``) let a decoder inject the trot signal too.
 - drive sign: positive drive = LF+RH (pair A) swinging; offset: mean z[d] over full-support ticks;
-  amplitude: mean over swings of the peak |z[d] - offset|; z_nominal: mean posterior mean over
-  full-support ticks (its d entry = the offset); nominal window: of the windows in the middle of
-  a full support after a pair-B swing (the drive's first swing is pair A), the one whose posterior
-  mean is closest to z_nominal (``extra["nominal_index"]``).
+  amplitude: mean over swings of the peak |z[d] - offset|; z_nominal: the centre of the latent
+  orbit, the mean posterior mean over whole gait cycles (its d entry = the offset). Measured: at
+  the mean over the full-support ticks instead, the other dims sit between the two full-support
+  clusters where the predictor is unsure, and the full-support band along d was 3x wider.
+  Nominal window: of the windows in the middle of a full support after a pair-B swing (the
+  drive's first swing is pair A), the one whose posterior mean is closest to the full-support
+  mean (``extra["nominal_index"]``).
 - :func:`centre_offset` then moves the offset to the middle of the band of z[d] (other dims at
   z_nominal) where the predictor says all four feet are in contact, so that the drive's holds at
   zero decode to full support with margin on both sides.
@@ -115,7 +118,8 @@ def find_latent_dims(mu: np.ndarray, logvar: np.ndarray, contact: np.ndarray,
     deviation = mu[:, drive] - offset
     sign = 1.0 if float((deviation * sign_t)[steady].sum()) >= 0.0 else -1.0
     peaks = [np.abs(deviation[a:b]).max() for a, b in segments(sign_t != 0) if b - a > 2]
-    z_nominal = mu[full_support].mean(axis=0)
+    centre = mu[steady].mean(axis=0)
+    z_nominal = centre.copy()
     # nominal window: the middle of a full support that follows a pair-B swing (the drive starts
     # with pair A), the one whose posterior mean is closest to z_nominal
     last_swing = np.zeros(mu.shape[0])
@@ -126,7 +130,9 @@ def find_latent_dims(mu: np.ndarray, logvar: np.ndarray, contact: np.ndarray,
     middles = [(a + b) // 2 for a, b in segments(full_support) if last_swing[a] < 0] or [
         (a + b) // 2 for a, b in segments(full_support)]
     candidates = np.array(middles)
-    nominal_index = int(candidates[np.argmin(np.linalg.norm(mu[candidates] - z_nominal, axis=1))])
+    support_mean = mu[full_support].mean(axis=0)
+    nominal_index = int(candidates[np.argmin(np.linalg.norm(mu[candidates] - support_mean,
+                                                            axis=1))])
     z_nominal[drive] = offset
     return LatentInfo(
         drive_dim=drive, trot_dim=trot, drive_sign=sign, drive_offset=offset,
@@ -142,7 +148,8 @@ def find_latent_dims(mu: np.ndarray, logvar: np.ndarray, contact: np.ndarray,
                "swing_corr": [float(v) for v in swing_corr],
                "amplitude_at_gait_freq": [float(v) for v in amplitude],
                "phase_rel_drive_rad": [float(v) for v in lag],
-               "centre": [float(v) for v in mu[steady].mean(axis=0)]},
+               "centre": [float(v) for v in centre],
+               "full_support_mean": [float(v) for v in support_mean]},
     )
 
 

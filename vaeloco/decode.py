@@ -50,7 +50,8 @@ def drive_latents(model: VaeModel, swing_s: float, stance_s: float, amplitude: f
                   ticks: int, trot: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(z (T, latent), drive (T,), phase (T,)) with constant gait parameters; ``trot`` also
     writes the trot signal (§V-A: the second oscillation, pi/2 out of phase, sets the step
-    length): z[t] = centre + sign * A_t (A / A_data) sin(phi + lag), held with the drive."""
+    length): z[t] = nominal + (A / A_data) (centre - nominal + sign A_t sin(phi + lag)), so that
+    amplitude 0 stands on the nominal latent and the data's amplitude follows the data's orbit."""
     info = model.latent
     if info is None:
         raise ValueError("checkpoint has no drive dimension (train it to the end first)")
@@ -64,9 +65,11 @@ def drive_latents(model: VaeModel, swing_s: float, stance_s: float, amplitude: f
     z[:, info.drive_dim] = info.drive_offset + info.drive_sign * drive
     if trot and info.trot_dim != info.drive_dim:
         scale = amplitude / info.drive_amplitude if info.drive_amplitude > 0 else 0.0
+        nominal = info.z_nominal[info.trot_dim]
         centre = info.extra.get("centre", info.z_nominal)[info.trot_dim]
-        z[:, info.trot_dim] = centre + info.drive_sign * scale * info.trot_amplitude * np.sin(
-            phase + info.trot_phase_rad)
+        z[:, info.trot_dim] = nominal + scale * (centre - nominal + info.drive_sign
+                                                 * info.trot_amplitude
+                                                 * np.sin(phase + info.trot_phase_rad))
     return z, drive, phase
 
 

@@ -10,7 +10,8 @@ controller is asked to do; the predictor's output plays that role, §III) unless
 ``contact_target="measured"`` (the ``contact`` the robot measured).
 
 Held out: every 10th episode in sorted order (positions 9, 19, ...; at least one), so the split
-stays put when the dataset grows. Statistics, split and RNG live in the training state, so a
+stays put when the dataset grows (a resumed run keeps its split and assigns episodes added since
+by the same rule). Statistics, split and RNG live in the training state, so a
 resumed run continues exactly (step count, optimiser, both generators, wall time).
 
 Files: ``out/model.pt`` (the shipped checkpoint, rewritten at every checkpoint), ``out/card.json``
@@ -235,12 +236,16 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
           beta: float = 1.0, gamma: float = 0.5, detach_bce: bool = False,
           mse_reduction: str = "row", bce_reduction: str = "sum", seed: int = 0,
           resume: bool = True, eval_every: int = 1000, checkpoint_every: int = 5000,
-          contact_target: str = "planned", device: str = "auto", threads: int | None = 1,
+          contact_target: str = "planned", grad_clip: float | None = 100.0,
+          device: str = "auto", threads: int | None = 1,
           work_dir: Path | None = None, name: str | None = None,
           progress: bool = True) -> Path:
     """Train (or resume) a VAE; returns the path of the shipped checkpoint ``out/model.pt``.
 
     ``steps`` is the total: a resumed run continues from its saved step up to it.
+    ``grad_clip``: gradient-norm clipping (ours, a guard against rare spikes; None = off). An
+    evaluation whose held-out loss is not finite or over 100 x the best one stops the run before
+    it overwrites the last good checkpoint.
     """
     if threads is not None:
         torch.set_num_threads(threads)
@@ -270,8 +275,11 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
             skipped.append(path.stem)
         else:
             episodes[ep.name] = ep
-    if state is not None:
-        val_names = [n for n in state["val_names"] if n in episodes]
+    if state is not None:  # episodes added since: the same every-10th rule, old ones stay put
+        known = set(state["val_names"]) | set(state["train_names"])
+        _, rule_val = split_names(list(episodes))
+        val_names = [n for n in episodes if n in state["val_names"] or
+                     (n not in known and n in rule_val)]
         train_names = [n for n in episodes if n not in val_names]
         stats = FeatureStats(np.asarray(state["stats_mean"]), np.asarray(state["stats_std"]))
     else:
@@ -339,6 +347,7 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         write_card(out, card)
 
     net.train()
+    best_val = evaluate(net, val_set, val_rows)["val_total"] if state is not None else math.inf
     sums: dict[str, float] = {}
     count = 0
     last_train: dict[str, float] = {}
@@ -351,9 +360,12 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
                          generator=noise_gen)
         optimizer.zero_grad(set_to_none=True)
         terms.total.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(
+            net.parameters(), grad_clip if grad_clip is not None else math.inf)
         optimizer.step()
         step += 1
         scalars = terms.scalars()
+        scalars["grad_norm"] = float(grad_norm)
         for key, value in scalars.items():
             sums[key] = sums.get(key, 0.0) + value
         count += 1
@@ -367,6 +379,11 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
             last_train = {k: v / count for k, v in sums.items()}
             last_train["steps_averaged"] = count
             last_val = evaluate(net, val_set, val_rows)
+            if not math.isfinite(last_val["val_total"]) or last_val["val_total"] > 100 * best_val:
+                raise FloatingPointError(
+                    f"diverged at step {step}: held-out loss {last_val['val_total']:.3g} (best "
+                    f"{best_val:.3g}); the last good checkpoint is kept ({state_path})")
+            best_val = min(best_val, last_val["val_total"])
             record = {"step": step, "wall_s": round(wall_s, 2),
                       **{f"train_{k}": v for k, v in last_train.items()}, **last_val}
             with metrics_path.open("a") as f:

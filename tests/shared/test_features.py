@@ -20,6 +20,7 @@ from shared.features import (
     FeatureStats,
     encoder_windows,
     episode_features,
+    quat_from_roll_pitch_yaw,
     roll_pitch_yaw,
     torque_limit_nm,
 )
@@ -27,14 +28,6 @@ from shared.messages import RobotState
 
 RATE_HZ = 400.0
 PAIR_A, PAIR_B = (0, 3), (1, 2)
-
-
-def quat_from_rpy(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
 
 
 def trot_schedule(ticks: int, swing_s: float, stance_s: float,
@@ -81,7 +74,7 @@ def synthetic_trot_episode(seconds: float = 6.0, swing_s: float = 0.25, stance_s
     yaw = wz * t
     roll = 0.02 * np.sin(2 * np.pi * t / (2 * (swing_s + stance_s)))
     pitch = 0.01 * np.cos(2 * np.pi * t / (2 * (swing_s + stance_s)))
-    quat = quat_from_rpy(roll, pitch, yaw)
+    quat = quat_from_roll_pitch_yaw(roll, pitch, yaw)
     force_world = np.zeros((ticks, 4, 3))
     force_world[..., 2] = force_z
     force_world[..., 0] = 5.0 * contact * np.cos(yaw)[:, None]

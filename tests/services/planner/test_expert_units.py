@@ -225,3 +225,29 @@ def test_plan_contract_and_kinematic_consistency(robot_name):
     first_swing = int(np.argmax(contacts[:, 0] == 0))
     assert first_swing * DT == pytest.approx(config.start_stance_s, abs=DT)
     assert np.array_equal(contacts[first_swing], [0, 1, 1, 0])
+
+
+# ------------------------------------------------------------------------------ measurements
+def test_gait_measurements_from_contact_flags_and_foot_heights():
+    from services.planner import expert_metrics as em
+
+    # LF + RH swing 200 ticks, full stance 30, RF + LH swing 200, full stance 30, ... (400 Hz)
+    pattern = ([[0, 1, 1, 0]] * 200 + [[1, 1, 1, 1]] * 30 + [[1, 0, 0, 1]] * 200
+               + [[1, 1, 1, 1]] * 30)
+    contact = np.array([[1, 1, 1, 1]] * 50 + pattern * 3, dtype=float)
+    contact[60, 0] = 1.0  # a one-tick flicker inside a swing is not a swing of its own
+    swings = em.swing_durations_s(contact, DT)
+    assert np.median(swings) == pytest.approx(0.5)
+    # The flicker splits LF's first swing; its 25 ms head is no swing, 189 ticks are left.
+    assert len(swings) == 4 * 3 and swings.min() == pytest.approx(189 * DT)
+    stances = em.full_stance_durations_s(contact, DT)
+    assert stances.tolist() == pytest.approx([30 * DT] * 5)
+    z = np.where(contact > 0.5, 0.031, 0.131)
+    assert em.apex_clearances_m(z, contact, 0.031, DT) == pytest.approx(0.1)
+    t = np.arange(1600) * DT
+    command = np.zeros((1600, 3))
+    command[800:] = [0.3, 0.0, 0.2]
+    twist = np.zeros((1600, 6))
+    twist[800:, 0], twist[800:, 5] = 0.25, 0.2
+    lin, ang = em.twist_tracking_errors(t, twist, command, settle_s=1.0)
+    assert lin == pytest.approx([0.0, 0.05]) and ang == pytest.approx([0.0, 0.0])
