@@ -29,7 +29,8 @@ def test_gait_is_set_by_zenoh_put_and_the_cli_and_read_back():
         # have learnt the operator's subscription yet and the sample goes nowhere (measured,
         # intermittently, even seconds after start). Client mode routes through the router and is
         # reliable, so that is what the README tells users to run.
-        out = subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put", "-k", keys.gait_set,
+        out = subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put",
+                              "-k", keys.gait_set,
                               "-v", '{"swing_s": 0.3, "vx": 0.2}'], capture_output=True,
                              text=True, timeout=30)
         assert out.returncode == 0, out.stderr
@@ -48,7 +49,8 @@ def test_gait_is_set_by_zenoh_put_and_the_cli_and_read_back():
         read = json.loads(out.stdout)
         assert read["stance_s"] == 0.05 and read["swing_s"] == 0.3 and read["vx"] == 0.2
         # A bad request through zenoh-cli changes nothing.
-        subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put", "-k", keys.gait_set,
+        subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put",
+                        "-k", keys.gait_set,
                         "-v", '{"swing_s": NaN}'], capture_output=True, timeout=30)
         time.sleep(0.3)
         assert gait_now(session, keys).swing_s == 0.3
