@@ -220,7 +220,7 @@ def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: 
     out = out or Path("data") / robot
     card = generate_dataset(robot, minutes, workers, seed, out, episode_s=episode_s,
                             resample_s=resample_s)
-    click.echo(f"dataset in {out}: {card.get('episodes_kept', '?')} episodes kept")
+    click.echo(f"dataset in {out}: {card['counts']['episodes_kept']} episodes kept")
 
 
 @dataset.command("info")
