@@ -27,8 +27,9 @@ class LatentInfo:
 
     The drive signal is written as z[drive_dim] = drive_offset + drive_sign * value, value =
     A sin^3(phi): a positive value swings LF+RH (pair A). ``drive_amplitude`` is the amplitude of
-    z[drive_dim] in the dataset's trot (the step height the data had); ``z_nominal`` the posterior
-    mean of a full-support window of that trot (the other dims during open-loop decoding).
+    z[drive_dim] in the dataset's trot (the step height the data had); ``z_nominal`` the centre of
+    that trot's latent orbit with z[drive_dim] = drive_offset (the latent during open-loop
+    decoding, the drive dim apart).
     """
 
     drive_dim: int

@@ -2,11 +2,11 @@
 
 Each tick the drive signal (``shared.drive_signal``) is written into the drive dimension,
 z[d] = offset + sign * A sin^3(phi); the decoder's first row (the current state) gives that
-tick's joint angles and the predictor's first row its feet-in-contact probabilities. Two modes:
+tick's joint angles and the predictor's first row its feet-in-contact probabilities. Modes:
 
-- ``fixed`` (default): the other dims are the checkpoint's ``z_nominal`` (the posterior mean of
-  the dataset's full-support windows); no encoder in the loop: what the latent structure alone
-  produces.
+- ``fixed`` (default): the other dims are the checkpoint's ``z_nominal`` (the centre of the
+  held-out trot's latent orbit, ``shared.vae_latent``); no encoder in the loop: what the latent
+  structure alone produces.
 - ``drive_trot``: as ``fixed``, plus the trot signal written into the trot dim (paper §V-A: two
   injected oscillations, the second pi/2 out of phase, decode to trot with a step length).
 - ``feedback``: the paper's planning loop (§III-B) with the decoder as the plant: a 400 Hz
