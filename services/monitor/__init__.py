@@ -1,0 +1,1 @@
+"""The monitor service: ELBO of the state stream, disturbance detection, cadence response."""
