@@ -197,7 +197,15 @@ class WbcCore:
                            iterations=result.iterations)
 
     def _command(self, state: RobotState, solution: WbcSolution) -> JointCommand:
-        """Feed-forward torques and references integrated over one tick from the measured state."""
+        """Feed-forward torques and the joint PD reference: the tick-average of the planned motion.
+
+        The drive holds ``q_ref`` / ``qd_ref`` constant over the whole tick (the sim applies them
+        at every physics substep), while the solved motion is q(t) = q + qd t + qdd t^2 / 2 from
+        the measured state at the tick's start. Its average over the tick, q + qd dt / 2 +
+        qdd dt^2 / 6 (rate qd + qdd dt / 2), is the reference the PD should hold: the end-of-tick
+        state held over the tick leads the joint by about qd dt / 2 on average, so the PD adds
+        kp dt / 2 * qd, a negative damping that runs light swing legs ahead of the plan.
+        """
         dt = self.config.dt_s
         drives = self.config.drives
         qdd = solution.qdd_joints
@@ -206,8 +214,8 @@ class WbcCore:
         return JointCommand(
             k=state.k, seq=self._next_seq(),
             tau_ff=np.clip(solution.tau_nm, -limit, limit),
-            q_ref=state.q + state.qd * dt + 0.5 * qdd * dt * dt,
-            qd_ref=state.qd + qdd * dt,
+            q_ref=state.q + 0.5 * state.qd * dt + qdd * dt * dt / 6.0,
+            qd_ref=state.qd + 0.5 * qdd * dt,
             kp=np.where(stance_joints, drives.stance_kp, drives.swing_kp),
             kd=np.where(stance_joints, drives.stance_kd, drives.swing_kd))
 
