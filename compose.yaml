@@ -42,6 +42,10 @@ services:
     <<: *vaeloco
     command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "stand"]
 
+  monitor:
+    <<: *vaeloco
+    command: ["vaeloco", "run", "monitor", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
+
   sim:
     <<: *vaeloco
     depends_on: [router, recorder, wbc, planner]

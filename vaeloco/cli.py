@@ -11,7 +11,7 @@ import click
 from shared.robots import ROBOT_NAMES
 from shared.runtime import configure_logging
 
-RUNNABLE_SERVICES = ("sim", "planner", "wbc", "operator", "recorder")  # monitor: a later issue
+RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder")
 PLANNERS = ("stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
@@ -94,6 +94,12 @@ def router(listen: str) -> None:
               help="planner stand: sway frequency, Hz.")
 @click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
               help="planner stand: stand on three legs, lifting this foot 10 cm.")
+@click.option("--monitor-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="monitor: VAE checkpoint (default: the planner's default).")
+@click.option("--threshold", type=float, default=None,
+              help="monitor: ELBO threshold (default: monitor.json beside the checkpoint).")
+@click.option("--no-respond", is_flag=True,
+              help="monitor: detect only, no cadence override (constant cadence).")
 @click.option("--mode", "zenoh_mode", type=click.Choice(["peer", "client"]), default=None,
               help="Zenoh mode (default: $VAELOCO_ZENOH_MODE or peer).")
 @click.option("--connect", default=None,
@@ -104,7 +110,8 @@ def router(listen: str) -> None:
                    "tcp/127.0.0.1:0 for a peer).")
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
         seed: int, out_dir: Path, file_name: str | None, planner_mode: str, sway_lateral: float,
-        sway_yaw: float, sway_hz: float, lift_leg: str | None, zenoh_mode: str | None,
+        sway_yaw: float, sway_hz: float, lift_leg: str | None, monitor_model: Path | None,
+        threshold: float | None, no_respond: bool, zenoh_mode: str | None,
         connect: str | None, listen: str | None) -> None:
     """Run one service alone (what each compose container runs)."""
     import os
@@ -132,6 +139,12 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
         from services.wbc.node import main as wbc_main
 
         wbc_main(robot, lockstep=lockstep)
+    elif service == "monitor":
+        from services.monitor.core import MonitorConfig
+        from services.monitor.node import main as monitor_main
+
+        model = {} if monitor_model is None else {"model_path": monitor_model}
+        monitor_main(robot, MonitorConfig(threshold=threshold, respond=not no_respond, **model))
     elif service == "operator":
         from services.operator.node import main as operator_main
 

@@ -1,10 +1,10 @@
 """``vaeloco up``: a Zenoh router on loopback and each service as its own OS process.
 
-Start order: router, recorder, operator, wbc, planner, then the sim last, so that the recorder
-sees the very first state. Each service is awaited through its liveliness token before the next
-starts. The run ends when the sim has simulated ``--duration`` seconds (or on Ctrl-C); then the
-services stop in reverse order with SIGTERM (SIGKILL only for one that ignores it), the recorder
-last so it keeps everything, and the MCAP path is printed.
+Start order: router, recorder, operator, wbc, planner, monitor (with a planner), then the sim
+last, so that the recorder sees the very first state. Each service is awaited through its
+liveliness token before the next starts. The run ends when the sim has simulated ``--duration``
+seconds (or on Ctrl-C); then the services stop in reverse order with SIGTERM (SIGKILL only for
+one that ignores it), the recorder last so it keeps everything, and the MCAP path is printed.
 """
 
 from __future__ import annotations
@@ -69,6 +69,7 @@ class LaunchPlan:
     record_dir: Path | None
     lockstep: bool = False
     planner: str | None = "stand"  # None: no planner, no WBC (the drives hold the freeze pose)
+    monitor: bool = True  # the ELBO monitor (with a planner only; the robot never needs it)
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -82,6 +83,8 @@ class LaunchPlan:
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
             self.services.append(("planner", ["--planner-mode", self.planner]))
+            if self.monitor:
+                self.services.append(("monitor", []))
         sim_args = list(lockstep_args)
         if self.duration_s is not None:
             sim_args += ["--duration", f"{self.duration_s:g}"]
