@@ -299,6 +299,36 @@ def decode(model_path: Path, swing_s: float, stance_s: float, amplitude: float |
         click.echo(f"plot: {plot}")
 
 
+@main.command()
+@robot_option
+@click.option("--minutes", type=click.FloatRange(0.01, 60.0), default=2.0, show_default=True,
+              help="Minutes of nominal walking (robot time; paper: 2).")
+@click.option("--planner", "planner_mode", type=click.Choice(["vae", "expert"]), default="vae",
+              show_default=True, help="Which planner walks.")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              show_default=True)
+@click.option("--commands", type=click.Choice(["random", "none"]), default="random",
+              show_default=True, help="Twist commands: the dataset's random ones, or none.")
+@click.option("--margin", type=click.FloatRange(0.0, 10.0), default=0.2, show_default=True,
+              help="Threshold = (1 + margin) x the nominal maximum.")
+@click.option("--seed", type=int, default=0, show_default=True)
+def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, commands: str,
+              margin: float, seed: int) -> None:
+    """Walk nominally in-process and store the monitor's ELBO threshold beside the model."""
+    from vaeloco.calibrate import calibrate as run_calibration
+
+    try:
+        result = run_calibration(robot, minutes, planner_mode, model_path, seed, commands, margin)
+    except RuntimeError as exc:
+        raise click.ClickException(str(exc)) from None
+    stats = result["stats"]["elbo"]
+    click.echo(f"nominal ELBO over {result['samples']} samples: min {stats['min']:.2f}, "
+               f"p50 {stats['p50']:.2f}, p99 {stats['p99']:.2f}, max {stats['max']:.2f}")
+    click.echo(f"threshold {result['threshold']:.1f} (paper: {result['paper_threshold']}) "
+               f"written to {result['path']}")
+
+
 @main.group()
 def model() -> None:
     """Inspect trained VAE checkpoints."""
