@@ -369,6 +369,7 @@ class Robot:
 
         spec.body(BASE_BODY_NAME).add_freejoint(name=ROOT_JOINT_NAME)  # before fusing: base moves
         spec.fuse_static()
+        _trim_shanks_to_feet(spec)
 
         for joint in spec.joints:
             if joint.name == ROOT_JOINT_NAME:
@@ -399,6 +400,49 @@ class Robot:
             actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
         return spec.compile()
+
+
+def _trim_shanks_to_feet(spec: mujoco.MjSpec) -> None:
+    """End every cylinder / capsule of a foot-carrying body that runs into the foot sphere (its
+    axis through the sphere) at the sphere's centre.
+
+    ANYmal B's shank cylinder (radius 15 mm) reaches 23 mm below its foot sphere's centre, so its
+    rim touches the ground in a loaded stance whenever the shank tilts; ANYmal C's already ends
+    above it. Cut at the centre, the cylinder's end disc lies inside the sphere (radius > the
+    cylinder's) and never reaches below it. Collision geometry only: the inertias are explicit.
+    Call after ``fuse_static``; the geoms keep their URDF frames until compiled, so the cut is
+    measured on a compiled copy (body frame) and applied along each geom's own axis.
+    """
+    rods: list[tuple[mujoco.MjsGeom, str]] = []
+    for body in spec.bodies:
+        spheres = [g for g in body.geoms if g.name in FOOT_GEOM_NAMES]
+        if not spheres:
+            continue
+        for i, geom in enumerate(body.geoms):
+            if geom.type in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+                geom.name = geom.name or f"{body.name}_ROD_{i}"
+                rods.append((geom, spheres[0].name))
+    if not rods:
+        return
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    for geom, sphere in rods:
+        g = model.geom(geom.name)
+        axis = data.geom_xmat[g.id].reshape(3, 3)[:, 2]
+        half_m = float(g.size[1])
+        sphere_id = model.geom(sphere).id
+        offset = data.geom_xpos[sphere_id] - data.geom_xpos[g.id]
+        along_m = float(axis @ offset)
+        off_axis_m = float(np.linalg.norm(offset - along_m * axis))
+        if abs(along_m) >= half_m or off_axis_m >= model.geom_size[sphere_id, 0]:
+            continue  # it ends before the foot centre, or does not point at the foot
+        new_half_m = 0.5 * (half_m + abs(along_m))
+        shift_m = np.sign(along_m) * (half_m - new_half_m)  # centre moves away from the foot
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, np.asarray(geom.quat, dtype=float))
+        geom.pos = np.asarray(geom.pos, dtype=float) - shift_m * rot.reshape(3, 3)[:, 2]
+        geom.size = [geom.size[0], new_half_m, geom.size[2]]
 
 
 @functools.cache

@@ -34,7 +34,7 @@ from tqdm import tqdm
 
 from services.planner import expert_metrics
 from services.planner.expert import ExpertPlannerConfig
-from services.planner.expert_loop import EXPERT_SWING_KP, ExpertLoop
+from services.planner.expert_loop import ExpertLoop, expert_wbc_config
 from shared import zmp
 from shared.episodes import Episode, EpisodeRecorder
 from shared.robots import get_robot
@@ -47,6 +47,13 @@ COMMAND_RANGES: dict[str, tuple[float, float]] = {
 PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 CARD_NAME = "dataset.json"
 PROGRESS_EVERY_TICKS = 400  # a worker reports its progress every simulated second
+# The dataset's WBC setting: the joint PD's swing kp [N m/rad] the ANYmal B dataset was generated
+# with (softer than the WBC default, which ran the swing legs ahead of the plan while the WBC held
+# the end-of-tick reference over the tick). Kept, so the dataset's definition does not change.
+DATASET_WBC_SWING_KP = 20.0
+# How the WBC's joint PD reference is formed (``services.wbc.core``); a card without this field
+# was made with the end-of-tick reference.
+WBC_JOINT_REFERENCE = "tick-average"
 
 
 def episode_seed(seed: int, index: int) -> int:
@@ -83,7 +90,8 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     with the ZMP distances (arrays, popped by the caller)."""
     start = time.perf_counter()
     config = ExpertPlannerConfig()
-    loop = ExpertLoop(job.robot, seed=job.seed, planner_config=config)
+    loop = ExpertLoop(job.robot, seed=job.seed, planner_config=config,
+                      wbc_config=expert_wbc_config(job.robot, DATASET_WBC_SWING_KP))
     rng = np.random.default_rng(job.seed)
     ticks = round(job.duration_s * RATE_HZ)
     resample_ticks = max(1, round(job.resample_s * RATE_HZ))
@@ -125,7 +133,8 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     planner_config = dataclasses.asdict(config)
     episode = recorder.episode(robot=job.robot, index=job.index, seed=job.seed, fell=False,
                                rate_hz=RATE_HZ, commands=commands, planner=planner_config,
-                               wbc_swing_kp=EXPERT_SWING_KP)
+                               wbc_swing_kp=DATASET_WBC_SWING_KP,
+                               wbc_joint_reference=WBC_JOINT_REFERENCE)
     file = Path(job.out) / f"episode_{job.index:04d}.npz"
     episode.save(file)
     summary.update(fell=False, file=file.name, ticks=episode.ticks, **_measure(episode, job))
@@ -269,7 +278,8 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
             "gait": {"swing_s": config.swing_s, "stance_s": config.stance_s,
                      "step_height_m": config.step_height_m},
             "planner": dataclasses.asdict(config),
-            "wbc_swing_kp": EXPERT_SWING_KP,
+            "wbc_swing_kp": DATASET_WBC_SWING_KP,
+            "wbc_joint_reference": WBC_JOINT_REFERENCE,
             "fall": "base height < 0.3 m, or a body other than a foot touching the ground",
             "start": ("each episode starts standing; the planner walks its first gait cycle "
                       f"({config.start_stance_s + 2 * (config.swing_s + config.stance_s):.3f} "

@@ -20,33 +20,27 @@ from shared.messages import GaitParams, Plan, Push, RobotState
 from shared.robots import get_robot
 
 MIN_BASE_HEIGHT_M = 0.3  # below this the robot has fallen (the issue's criterion)
-# ANYmal B's shank collision cylinder ends 23 mm below the foot sphere's centre and grazes the
-# ground in a loaded stance; a shank contact this close to its foot centre is not a fall.
-FOOT_GRAZE_RADIUS_M = 0.06
-# The WBC holds q_ref = q + qd dt + qdd dt^2 / 2 (the end-of-tick state) over the whole tick, so
-# its joint PD adds about kp dt / 2 * qd: negative damping, 0.1 N m s/rad at the default swing
-# kp of 80 N m/rad, which runs the light swing legs ~10 ms ahead of the plan (early touch-downs).
-# The expert uses a softer swing PD (ours, until the WBC takes the tick-average reference).
-EXPERT_SWING_KP = 20.0  # N m/rad
 
 
-def expert_wbc_config(robot: str) -> WbcConfig:
-    """The WBC configuration the expert runs with: the defaults, swing PD kp EXPERT_SWING_KP."""
+def expert_wbc_config(robot: str, swing_kp: float | None = None) -> WbcConfig:
+    """The WBC configuration the expert runs with: the defaults (those of ``vaeloco up``), or
+    with the joint PD's swing kp [N m/rad] replaced (the dataset records the one it used)."""
     config = WbcConfig(robot=robot)
+    if swing_kp is None:
+        return config
     return dataclasses.replace(config, drives=dataclasses.replace(config.drives,
-                                                                  swing_kp=EXPERT_SWING_KP))
+                                                                  swing_kp=swing_kp))
 
 
 def fall_reason(sim: SimCore, min_base_height_m: float = MIN_BASE_HEIGHT_M) -> str | None:
     """Why the robot counts as fallen (None if it has not): base too low, or a body other than
-    a foot touching the ground (base, hip, thigh, or a shank away from its foot)."""
+    a foot sphere touching the ground (base, hip, thigh or shank)."""
     state = sim.state
     if state.base_pos_world[2] < min_base_height_m:
         return f"base height {state.base_pos_world[2]:.3f} m < {min_base_height_m} m"
     backend = sim.backend
     model, data, idx = backend.model, backend.data, backend.idx
     foot_geoms = set(idx.foot_geom_ids.tolist())
-    foot_bodies = idx.foot_body_ids.tolist()
     for i in range(data.ncon):
         contact = data.contact[i]
         if idx.ground_geom_id not in (contact.geom1, contact.geom2):
@@ -54,12 +48,7 @@ def fall_reason(sim: SimCore, min_base_height_m: float = MIN_BASE_HEIGHT_M) -> s
         other = contact.geom2 if contact.geom1 == idx.ground_geom_id else contact.geom1
         if other in foot_geoms:
             continue
-        body = int(model.geom_bodyid[other])
-        if body in foot_bodies:
-            foot_centre = data.site_xpos[idx.foot_site_ids[foot_bodies.index(body)]]
-            if np.linalg.norm(contact.pos - foot_centre) < FOOT_GRAZE_RADIUS_M:
-                continue
-        return f"{model.body(body).name} touches the ground"
+        return f"{model.body(int(model.geom_bodyid[other])).name} touches the ground"
     return None
 
 

@@ -287,6 +287,43 @@ def test_pd_stand_holds_in_mujoco(name: str) -> None:
     assert slide_m.max() < 1e-3
 
 
+@robot_names
+def test_only_the_feet_touch_the_ground_in_loaded_tilted_stances(name: str) -> None:
+    """With the base pitched / rolled and the knees bent or stretched, the robot lowered until its
+    lowest foot sinks 5 mm into the ground (a loaded stance): MuJoCo's collision detection finds
+    foot-sphere contacts only. ANYmal B's shank cylinder used to reach 23 mm past its foot centre
+    and graze the ground like this."""
+    robot, model, idx = _setup(name)
+    data = mujoco.MjData(model)
+    stand = robot.stand_state()
+    checked = 0
+    for pitch in np.radians([-30.0, -15.0, 0.0, 15.0, 30.0]):
+        for roll in np.radians([-20.0, 0.0, 20.0]):
+            for knee in (-0.4, 0.0, 0.4):  # rad added to the knee bend
+                q = stand.q.copy()
+                q[2::3] += knee * np.sign(robot.q_stand[2::3])
+                cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+                cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+                quat = np.array([cp * cr, cp * sr, sp * cr, -sp * sr])
+                state = CanonicalState(np.array([0.0, 0.0, 1.0]), quat, np.zeros(6), q,
+                                       np.zeros(NUM_JOINTS))
+                canonical_to_mj(idx, state, data.qpos, data.qvel)
+                mujoco.mj_kinematics(model, data)
+                lowest_m = (data.site_xpos[idx.foot_site_ids, 2] - robot.foot_radius_m).min()
+                state.base_pos_world[2] -= lowest_m + 0.005
+                canonical_to_mj(idx, state, data.qpos, data.qvel)
+                mujoco.mj_forward(model, data)
+                geoms = set(data.contact.geom[: data.ncon].ravel()) - {idx.ground_geom_id}
+                assert geoms, "the lowest foot should touch"
+                others = geoms - set(idx.foot_geom_ids)
+                names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g])
+                         for g in others]
+                assert not others, (f"pitch {pitch:.2f} roll {roll:.2f} knee {knee:+.1f}: "
+                                    f"{names} touch the ground")
+                checked += 1
+    assert checked == 45
+
+
 # ---------------------------------------------------------------------------- (5) sim options
 
 
