@@ -265,6 +265,30 @@ class FeatureBuffer:
         return self._rows[ticks % self.capacity]
 
 
+def _std_floor() -> np.ndarray:
+    """Smallest std a feature is standardised with, in its own units (ours).
+
+    The expert's base barely moves out of plane: in the ANYmal B dataset the std of v_z, w_x,
+    w_y is 3-5 mm/s or mrad/s, of base height and roll/pitch in the control frame ~1 mm / 1 mrad.
+    Standardised with those, the few cm/s of vertical velocity any other planner's first step
+    produces are 10-100 sigma and the encoder's posterior leaves the data manifold. Each feature's
+    std is floored at a deviation that is physically small for a walking robot instead.
+    """
+    floor = np.empty(STATE_DIM)
+    floor[FEATURE_SLICES["q"]] = 0.02  # rad
+    floor[FEATURE_SLICES["ee"]] = 0.01  # m
+    floor[FEATURE_SLICES["tau"]] = 0.02  # of the torque limit
+    floor[FEATURE_SLICES["lambda"]] = 5.0  # N
+    floor[48:51] = 0.05  # m/s, base linear velocity
+    floor[51:54] = 0.2  # rad/s, base angular velocity
+    floor[54:57] = 0.02  # m, base position in the control frame
+    floor[57:60] = 0.03  # rad, roll, pitch, relative yaw
+    return floor
+
+
+STD_FLOOR = _std_floor()
+
+
 @dataclass(frozen=True)
 class FeatureStats:
     """Per-feature mean and std of the training set (feature units); standardises rows."""
@@ -272,12 +296,11 @@ class FeatureStats:
     mean: np.ndarray
     std: np.ndarray
 
-    STD_FLOOR = 1e-3  # features (nearly) constant in the data are not blown up
-
     @classmethod
     def from_rows(cls, rows: np.ndarray) -> FeatureStats:
+        """Mean and std of ``rows``, each std at least its feature's ``STD_FLOOR``."""
         rows = np.asarray(rows, dtype=np.float64)
-        return cls(rows.mean(axis=0), np.maximum(rows.std(axis=0), cls.STD_FLOOR))
+        return cls(rows.mean(axis=0), np.maximum(rows.std(axis=0), STD_FLOOR))
 
     def standardise(self, rows: np.ndarray) -> np.ndarray:
         return (rows - self.mean) / self.std

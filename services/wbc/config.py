@@ -35,6 +35,8 @@ class TaskWeights:
     swing_foot: float = 100.0
     posture: float = 0.1  # low: with 3-DoF legs it only competes with the base and feet
     force: float = 1e-4  # per N^2, regularisation towards an equal share of the weight
+    # stance no-acceleration as a cost, only where the hard problem is infeasible (qp.py)
+    contact_relaxed: float = 1e4
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,13 @@ Hard constraints:
     unilateral, bounded normal      f_min <= f_z <= f_max_i              (inequality)
 Swing feet have no force variables (zero force).
 
+Where the torque limits make the hard problem infeasible (a two-foot stance in a posture whose
+knees cannot carry the weight within 40 N m, say), the weighted formulation solves it once more
+with the stance no-acceleration rows moved into the cost at weight ``contact_relaxed`` instead:
+that problem is always feasible (any joint torque is reachable through qdd_j), the dynamics still
+hold exactly, and the stance feet accelerate only as much as the limits force them to. The result
+says so (``QpResult.contacts_relaxed``), and ``WholeBodyQp.relaxed_solves`` counts such ticks.
+
 Formulations (``WbcConfig.formulation``):
     weighted    one QP: sum of weighted task residuals + posture + force regularisation.
     hierarchy   level 1: base + swing-foot tasks; level 2: posture + force regularisation
@@ -59,6 +66,7 @@ class QpResult:
     tau_pin_nm: np.ndarray  # (12,) joint torques, pinocchio joint order
     iterations: int
     solver_time_s: float = 0.0  # proxsuite update + solve (all levels, retries included)
+    contacts_relaxed: bool = False  # stance no-acceleration was a cost, not a constraint
 
 
 class _Slot:
@@ -157,6 +165,9 @@ class _Problem:
         self.weighted = _Slot(self.n, 3 * nc, self.n_in, config)
         self.level1 = _Slot(self.n, 3 * nc, self.n_in, config)
         self.level2 = _Slot(self.n, 3 * nc + n_task, self.n_in, config)
+        self.relaxed = _Slot(self.n, 0, self.n_in, config)
+        self.no_eq_A = np.zeros((0, self.n))
+        self.no_eq_b = np.zeros(0)
 
 
 class WholeBodyQp:
@@ -166,6 +177,7 @@ class WholeBodyQp:
         self.config = config
         self.torque_limit_nm = torque_limit_nm
         self.level2_failures = 0  # hierarchy: ticks that fell back to the level-1 solution
+        self.relaxed_solves = 0  # weighted: ticks solved with the stance rows in the cost
         # Every contact set up front (16 of them): no allocation in the control loop.
         self._problems: dict[tuple[int, ...], _Problem] = {
             legs: _Problem(legs, config)
@@ -236,9 +248,18 @@ class WholeBodyQp:
                             qdd=np.zeros(NV), forces_world=np.zeros((NUM_LEGS, 3)),
                             tau_pin_nm=np.zeros(NJ), iterations=0)
         start = time.perf_counter()
+        relaxed = False
         if cfg.formulation == "weighted":
-            y, status, iters = prob.weighted.solve(H_task + H_reg, g_task + g_reg, A_eq, b_eq,
-                                                   C, lo, up)
+            H, g = H_task + H_reg, g_task + g_reg
+            y, status, iters = prob.weighted.solve(H, g, A_eq, b_eq, C, lo, up)
+            if status != _SOLVED_NAME and nc > 0:
+                w_c = w.contact_relaxed
+                y, status, iters_relaxed = prob.relaxed.solve(
+                    H + w_c * A_eq.T @ A_eq, g - w_c * A_eq.T @ b_eq, prob.no_eq_A,
+                    prob.no_eq_b, C, lo, up)
+                iters += iters_relaxed
+                relaxed = status == _SOLVED_NAME
+                self.relaxed_solves += relaxed
         else:
             eps = _LEVEL1_REGULARISATION
             y1, status, iters = prob.level1.solve(H_task + eps * H_reg, g_task + eps * g_reg,
@@ -262,4 +283,4 @@ class WholeBodyQp:
         forces = np.zeros((NUM_LEGS, 3))
         forces[prob.stance_index] = y[NJ:].reshape(nc, 3)
         return QpResult(ok=ok, status=status, qdd=qdd, forces_world=forces, tau_pin_nm=tau,
-                        iterations=iters, solver_time_s=solver_time_s)
+                        iterations=iters, solver_time_s=solver_time_s, contacts_relaxed=relaxed)

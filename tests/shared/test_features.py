@@ -14,6 +14,7 @@ from shared.features import (
     FEATURE_NAMES,
     FEATURE_SLICES,
     STATE_DIM,
+    STD_FLOOR,
     AnchorConfig,
     AnchorTracker,
     FeatureBuffer,
@@ -215,8 +216,10 @@ def test_feature_stats_roundtrip_and_floor(episode: Episode) -> None:
     feats = episode_features(episode.arrays, 40.0)
     stats = FeatureStats.from_rows(feats)
     z = stats.standardise(feats)
-    varying = feats.std(axis=0) > 1e-2
+    above_floor = feats.std(axis=0) > STD_FLOOR
     np.testing.assert_allclose(z.mean(axis=0), 0.0, atol=1e-9)
-    np.testing.assert_allclose(z.std(axis=0)[varying], 1.0, rtol=1e-9)
-    assert (stats.std >= FeatureStats.STD_FLOOR).all()
+    np.testing.assert_allclose(z.std(axis=0)[above_floor], 1.0, rtol=1e-9)
+    # a feature that varies less than its floor is scaled by the floor: its spread stays < 1
+    assert (z.std(axis=0)[~above_floor] < 1.0).all()
+    assert (stats.std >= STD_FLOOR).all()
     np.testing.assert_allclose(stats.unstandardise(z), feats, atol=1e-12)

@@ -200,16 +200,20 @@ def _assert_reuse_then_damping(outs, wbc: WbcCore) -> int:
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
-def test_qp_failure_from_a_zero_torque_limit_reuses_then_damps(robot):
+def test_zero_torque_limit_is_solved_with_relaxed_contacts(robot):
+    """No torque at all cannot hold the robot up: the hard QP is infeasible every tick, and the
+    fallback (stance no-acceleration as a cost) commands exactly zero torque; the robot sinks."""
     def derate(wbc: WbcCore, plan: Plan) -> Plan:
-        wbc.set_torque_limit_nm(0.0)  # no torque at all: the robot cannot be held up
+        wbc.set_torque_limit_nm(0.0)
         return plan
 
-    outs, _, wbc, _, good_plan = _run_until_failure(robot, derate)
-    n_reuse = _assert_reuse_then_damping(outs, wbc)
-    assert n_reuse >= 15, "the last good solution is reused for ~50 ms"
-    for o in outs[:n_reuse]:
-        assert np.abs(o.command.tau_ff).max() <= wbc.torque_limit_nm  # derated: clipped to 0
+    height_before = get_robot(robot).base_height_stand_m
+    outs, _, wbc, sim, _ = _run_until_failure(robot, derate)
+    assert all(o.status is WbcStatus.OK for o in outs)
+    assert wbc.qp.relaxed_solves >= len(outs) - 1
+    for o in outs:
+        np.testing.assert_array_equal(o.command.tau_ff, 0.0)
+    assert sim.state.base_pos_world[2] < height_before - 0.02
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)

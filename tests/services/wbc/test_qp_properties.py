@@ -3,7 +3,8 @@
 Every solution must satisfy the floating-base dynamics M qdd + h = S^T tau + J_c^T lambda (M, h,
 J_c computed here, independently, with pinocchio), keep each contact force in the friction
 pyramid with bounded normal force, keep every torque within its limit, and never produce NaN,
-also when the request is infeasible.
+also when the request is infeasible. Where the torque limits make a request infeasible, the
+weighted QP trades the stance no-acceleration constraint for a cost (and nothing else).
 """
 
 from __future__ import annotations
@@ -132,7 +133,9 @@ def test_every_solution_is_dynamically_consistent_and_within_limits(scenario, fo
     core = core_for(robot_name, formulation, derated)
     state = make_state(robot_name, s)
     plan = make_plan(robot_name, state, p)
+    relaxed_before = core.qp.relaxed_solves
     out = core.step(state, plan)
+    relaxed = core.qp.relaxed_solves > relaxed_before
     assert_command_finite(core, out)
     event(f"derated={derated} status={out.status}")  # pytest --hypothesis-show-statistics
     if out.solution is None:
@@ -169,7 +172,10 @@ def test_every_solution_is_dynamically_consistent_and_within_limits(scenario, fo
     assert np.abs(sol.tau_nm).max() <= core.torque_limit_nm
     np.testing.assert_array_equal(out.command.tau_ff, sol.tau_nm)
 
-    # Stance feet do not accelerate (up to drift damping): J_c qdd + Jdot_c v = -kd v_c.
+    # Stance feet do not accelerate (up to drift damping): J_c qdd + Jdot_c v = -kd v_c; only
+    # the fallback of an infeasible tick (torque limits) trades this constraint for a cost.
+    if relaxed:
+        return
     model = robot.pin_model
     data = model.createData()
     q_pin = robot.pin_configuration(state.base_pos_world, state.base_quat_world, state.q)
@@ -205,3 +211,36 @@ def test_non_finite_plan_never_yields_nan(robot_name):
         assert_command_finite(core, out)
         statuses.append(out.status)
     assert statuses[0] is WbcStatus.REUSE and statuses[-1] is WbcStatus.DAMPING
+
+
+@pytest.mark.parametrize("robot_name", ROBOT_NAMES)
+def test_infeasible_stance_falls_back_to_relaxed_contacts(robot_name):
+    """Four stance feet whose knees spin at 30 rad/s (a robot thrown about): stopping the feet
+    within one tick needs more than the torque limit, so the hard QP is infeasible; the fallback
+    still returns a solution that keeps the dynamics, the limits and the friction pyramid."""
+    robot = get_robot(robot_name)
+    stand = robot.stand_state()
+    qd = np.zeros(12)
+    qd[2::3] = 30.0  # rad/s, every knee
+    s = dict(base_pos_world=stand.base_pos_world, base_quat_world=stand.base_quat_wxyz,
+             base_twist_base=np.zeros(6), q=stand.q, qd=qd)
+    core = WbcCore(WbcConfig(robot=robot_name))
+    state = make_state(robot_name, s)
+    plan = make_plan(robot_name, state, dict(
+        horizon=5, stance=(0, 1, 2, 3), swing_reference="feet", base_offset=np.zeros(3),
+        rot_offset=np.zeros(3), twist=np.zeros(6), q_offset=np.zeros(12),
+        foot_offset=np.zeros(12), row_shift=0))
+    out = core.step(state, plan)
+    assert core.qp.relaxed_solves == 1, out.status
+    assert out.status is WbcStatus.OK and out.solution is not None
+    sol = out.solution
+    assert np.abs(sol.tau_nm).max() <= core.torque_limit_nm
+    stance = np.ones(4, dtype=bool)
+    mass, nle, jac_c = independent_dynamics(robot_name, state, stance)
+    generalized_tau = np.zeros(18)
+    generalized_tau[robot.pin_v_idx] = sol.tau_nm
+    residual = mass @ sol.qdd + nle - generalized_tau - jac_c.T @ sol.forces_world.ravel()
+    assert np.abs(residual).max() < DYNAMICS_TOL
+    f = sol.forces_world
+    assert np.all(np.abs(f[:, :2]) <= core.config.friction_mu * f[:, 2:3] + FORCE_TOL_N)
+    assert np.all(f[:, 2] >= core.config.min_normal_force_n - FORCE_TOL_N)
