@@ -29,6 +29,22 @@ its contact schedule. Decisions (ours, documented in the card):
 - :func:`centre_offset` then moves the offset to the middle of the band of z[d] (other dims at
   z_nominal) where the predictor says all four feet are in contact, so that the drive's holds at
   zero decode to full support with margin on both sides.
+- :func:`calibrate_drive` finds the calibration of the drive mapping (``shared.drive_signal``):
+  along z[d] = offset + sign v (other dims at z_nominal, the predictor's current tick) the
+  smallest v > 0 from which on the predictor calls pair A in swing (both feet below 0.5), the
+  same for -v and pair B, and the two edges of the band around v = 0 where all four feet are in
+  contact (between an edge and a swing threshold one foot of the pair is lifted, the other not),
+  each to 1e-6 by bisection.
+
+Measured on the held-out episode (both shipped models): the dataset's z[d] is closer to a
+square wave than to a sin^3. sign (z[d] - offset) is at its peak (1.44, the card's amplitude 1.6
+being the mean of the per-swing maxima) at lift-off and again at touch-down, sags to 0.6 of it
+mid-swing, and falls to zero within the first 20 of the 30 full-support ticks (at touch-down + 10
+ticks it is still at half the peak: in the data the other dims tell full support too). Along
+z[d] alone (other dims at z_nominal) the predictor's full-support band is narrow: pair A swings
+above 0.014 / 0.017, pair B below -0.003 / -0.009 (l125 / l6), so a sin^3 drive of the dataset
+amplitude stays inside it for 8-14 % of each half-cycle (the measured predicted swing of the
+uncalibrated mapping: 0.87-0.90 of swing_s), which the calibrated drive mapping accounts for.
 """
 
 from __future__ import annotations
@@ -181,3 +197,73 @@ def centre_offset(net: VaeNet, info: LatentInfo, span: float = 2.0,
     z_nominal[info.drive_dim] = float(offset)
     return dataclasses.replace(info, drive_offset=float(offset), z_nominal=z_nominal,
                                extra=extra)
+
+
+@torch.inference_mode()
+def predicted_phases(net: VaeNet, info: LatentInfo, values: np.ndarray) -> np.ndarray:
+    """(len(values), 3) booleans at z[d] = offset + sign value, the other dims at z_nominal, the
+    predictor's current tick: pair A in swing (both feet below 0.5), pair B in swing, all four
+    feet in contact (full support)."""
+    device = next(net.parameters()).device
+    values = np.atleast_1d(np.asarray(values, dtype=np.float64))
+    z = np.tile(np.asarray(info.z_nominal, dtype=np.float64), (values.size, 1))
+    z[:, info.drive_dim] = info.drive_offset + info.drive_sign * values
+    prob = torch.sigmoid(net.contact_logits(torch.as_tensor(z, dtype=torch.float32,
+                                                            device=device)))[:, 0].cpu().numpy()
+    lifted = prob < 0.5
+    return np.stack([lifted[:, PAIR_A[0]] & lifted[:, PAIR_A[1]],
+                     lifted[:, PAIR_B[0]] & lifted[:, PAIR_B[1]], ~lifted.any(axis=1)], axis=1)
+
+
+SWING_A, SWING_B, FULL_SUPPORT = 0, 1, 2  # columns of predicted_phases
+
+
+def _edge(net: VaeNet, info: LatentInfo, direction: float, column: int, inside: bool,
+          grid: np.ndarray, tolerance: float) -> float | None:
+    """Along v = direction * grid: the last value where ``column`` is ``not inside`` before it
+    is ``inside`` up to the end of the grid (``inside`` True: where a swing starts for good),
+    or the first value where it stops being ``inside`` (``inside`` False: where the band around
+    0 ends), refined by bisection to ``tolerance``."""
+    flags = predicted_phases(net, info, direction * grid)[:, column]
+    if inside:
+        if not flags[-1]:
+            return None
+        outside = np.flatnonzero(~flags)
+        if outside.size == 0:
+            return 0.0
+        lo, hi = float(grid[outside[-1]]), float(grid[outside[-1] + 1])
+    else:
+        if not flags[0]:
+            return 0.0
+        out = np.flatnonzero(~flags)
+        if out.size == 0:
+            return None
+        lo, hi = float(grid[out[0] - 1]), float(grid[out[0]])
+    while hi - lo > tolerance:
+        middle = 0.5 * (lo + hi)
+        if predicted_phases(net, info, direction * middle)[0, column] == inside:
+            hi = middle
+        else:
+            lo = middle
+    return hi
+
+
+def calibrate_drive(net: VaeNet, info: LatentInfo, span: float = 1.0, points: int = 2001,
+                    tolerance: float = 1e-6) -> LatentInfo:
+    """``info`` with the drive calibration (module docstring), searched on v in [0, span x the
+    dataset amplitude]: the swing thresholds (from where on pair A / B is predicted in swing)
+    and the full-support band edges (where the band of all four feet in contact around v = 0
+    ends), and, in ``extra``, the swing fractions f_A, f_B of a sin^3 drive at the dataset
+    amplitude. A missing swing leaves the checkpoint uncalibrated."""
+    grid = np.linspace(0.0, span * info.drive_amplitude, points)
+    swing_a = _edge(net, info, 1.0, SWING_A, True, grid, tolerance)
+    swing_b = _edge(net, info, -1.0, SWING_B, True, grid, tolerance)
+    edge_a = _edge(net, info, 1.0, FULL_SUPPORT, False, grid, tolerance)
+    edge_b = _edge(net, info, -1.0, FULL_SUPPORT, False, grid, tolerance)
+    out = dataclasses.replace(info, swing_threshold_a=swing_a, swing_threshold_b=swing_b,
+                              support_edge_a=edge_a, support_edge_b=edge_b)
+    calibration = out.drive_calibration()
+    if calibration is not None:
+        out.extra = dict(info.extra, swing_fraction_at_data_amplitude=[
+            calibration.swing_fraction(p, info.drive_amplitude) for p in (0, 1)])
+    return out

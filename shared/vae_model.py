@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from shared.drive_signal import DriveCalibration
 from shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
 from shared.vae import VaeConfig, VaeNet
 
@@ -29,7 +30,11 @@ class LatentInfo:
     A sin^3(phi): a positive value swings LF+RH (pair A). ``drive_amplitude`` is the amplitude of
     z[drive_dim] in the dataset's trot (the step height the data had); ``z_nominal`` the centre of
     that trot's latent orbit with z[drive_dim] = drive_offset (the latent during open-loop
-    decoding, the drive dim apart).
+    decoding, the drive dim apart). ``swing_threshold_a`` / ``_b``: the drive values (same units)
+    beyond which the predictor calls pair A / pair B in swing with the other dims at z_nominal,
+    ``support_edge_a`` / ``_b`` where its full-support band around 0 ends (one foot lifts): the
+    calibration of the drive mapping (:class:`shared.drive_signal.DriveCalibration`, found by
+    :func:`shared.vae_latent.calibrate_drive`); None in checkpoints written before it existed.
     """
 
     drive_dim: int
@@ -45,6 +50,19 @@ class LatentInfo:
     mean_var: list[float]  # variance over time of the posterior mean per dim
     method: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    swing_threshold_a: float | None = None
+    swing_threshold_b: float | None = None
+    support_edge_a: float | None = None
+    support_edge_b: float | None = None
+
+    def drive_calibration(self) -> DriveCalibration | None:
+        """The calibration of the drive mapping, or None if the checkpoint has none."""
+        if self.swing_threshold_a is None or self.swing_threshold_b is None:
+            return None
+        a, b = float(self.swing_threshold_a), float(self.swing_threshold_b)
+        edge_a = a if self.support_edge_a is None else min(a, float(self.support_edge_a))
+        edge_b = b if self.support_edge_b is None else min(b, float(self.support_edge_b))
+        return DriveCalibration(a, b, edge_a, edge_b)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -83,10 +83,11 @@ SWINGS_S = (0.5, 0.3, 0.15)
 STANCE_S = 0.075
 
 
-def timing_of(path: Path, swing_s: float, stance_s: float = STANCE_S) -> dict:
+def timing_of(path: Path, swing_s: float, stance_s: float = STANCE_S,
+              calibrated: bool = True) -> dict:
     """Predicted contact timing of ~8 swings decoded open loop (fixed mode)."""
     result = decode_open_loop(path, swing_s=swing_s, stance_s=stance_s,
-                              seconds=8 * (swing_s + stance_s) + 1.0)
+                              seconds=8 * (swing_s + stance_s) + 1.0, calibrated=calibrated)
     return contact_timing(result.contact_prob)
 
 
@@ -95,8 +96,8 @@ def timing_of(path: Path, swing_s: float, stance_s: float = STANCE_S) -> dict:
 def test_shipped_swings_alternate_at_the_commanded_cadence(name: str, swing_s: float) -> None:
     """Diagonal pairs alternate, the two feet of a pair lift and land together (other contact
     patterns than a diagonal pair's swing or full support for < 6 % of the time: a few ticks at
-    each transition), and one pair's swing onset follows the other's after swing + stance, the
-    drive signal's half period."""
+    each transition), and one pair's swing onset follows the other's after swing + stance (+ the
+    few transition ticks, within 5 %)."""
     timing = timing_of(shipped(name), swing_s)
     assert timing["alternating"] and len(timing["swing_s"]) >= 6, timing
     assert timing["non_diagonal_fraction"] < 0.06, timing
@@ -104,39 +105,42 @@ def test_shipped_swings_alternate_at_the_commanded_cadence(name: str, swing_s: f
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_shipped_swing_duration_scales_with_the_command(name: str) -> None:
-    """The predicted swing is a fixed fraction of the commanded one (within 10 % across 0.5, 0.3
-    and 0.15 s) and at least half of it: a sin^3 drive leaves the full-support band only once
-    |sin^3(phi)| exceeds the band's half-width over the amplitude, the same fraction of every
-    period."""
-    path = shipped(name)
-    ratios = [np.mean(timing_of(path, s)["swing_s"]) / s for s in SWINGS_S]
-    assert min(ratios) >= 0.5, ratios
-    assert max(ratios) / min(ratios) <= 1.10, ratios
-
-
-@pytest.mark.xfail(strict=False, reason="drive-only open-loop decoding predicts swings of 0.6-0.8 "
-                   "x the commanded swing_s: sin^3 leaves the full-support band late (a band "
-                   "half-width of 4 % of the amplitude already costs 20 %); see "
-                   "test_shipped_swing_duration_scales_with_the_command")
-@pytest.mark.parametrize("name", SHIPPED)
 @pytest.mark.parametrize("swing_s", SWINGS_S)
 def test_shipped_swing_duration_within_10_percent(name: str, swing_s: float) -> None:
+    """Issue acceptance: every predicted swing lasts the commanded swing_s within 10 %."""
     timing = timing_of(shipped(name), swing_s)
-    assert np.mean(timing["swing_s"]) == pytest.approx(swing_s, rel=0.10), timing
+    assert len(timing["swing_s"]) >= 6, timing
+    assert np.array(timing["swing_s"]) == pytest.approx(swing_s, rel=0.10), timing
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_shipped_stance_adds_full_support_of_that_length(name: str) -> None:
-    """Each commanded tick of stance adds one tick of full support (eps / f_c, eq. 8) on top of
-    the time the drive needs to cross the full-support band (> 0 at stance 0, as in the paper's
-    19.4 ms, §VI-E)."""
+def test_shipped_uncalibrated_swing_is_the_calibrations_fraction(name: str) -> None:
+    """Why the calibration: with eqs. 7-9 as written the predicted swing is a fixed fraction of
+    the commanded one (< 0.95 of it, the same within 10 % across 0.5, 0.3, 0.15 s), and that
+    fraction is the one the checkpoint's calibration derives from its swing thresholds
+    (mean of f_A and f_B at the dataset amplitude, within 3 %)."""
     path = shipped(name)
-    full = {s: float(np.mean(timing_of(path, 0.3, s)["full_support_s"] or [0.0]))
-            for s in (0.0, 0.075, 0.2)}
-    assert full[0.075] - full[0.0] == pytest.approx(0.075, abs=0.01), full
-    assert full[0.2] - full[0.0] == pytest.approx(0.2, abs=0.01), full
-    assert 0.0 < full[0.0] < 0.3, full
+    info = load_model(path).latent
+    calibration = info.drive_calibration()
+    assert calibration is not None
+    expected = np.mean([calibration.swing_fraction(p, info.drive_amplitude) for p in (0, 1)])
+    ratios = [np.mean(timing_of(path, s, calibrated=False)["swing_s"]) / s for s in SWINGS_S]
+    assert max(ratios) < 0.95 and max(ratios) / min(ratios) <= 1.10, ratios
+    assert np.mean(ratios) == pytest.approx(expected, rel=0.03), (ratios, expected)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("swing_s", SWINGS_S)
+def test_shipped_stance_gives_full_support_of_that_length(name: str, swing_s: float) -> None:
+    """Commanded stance 0.075 s and 0.2 s give full-support phases of that length (within 5 ms,
+    two ticks); stance 0 still keeps a short full support (the band crossing, > 0 as in the
+    paper's 19.4 ms, §VI-E) shorter than 0.075 s."""
+    path = shipped(name)
+    full = {s: timing_of(path, swing_s, s)["full_support_s"] for s in (0.0, 0.075, 0.2)}
+    for stance_s in (0.075, 0.2):
+        assert len(full[stance_s]) >= 6, full
+        assert np.array(full[stance_s]) == pytest.approx(stance_s, abs=0.005), full
+    assert full[0.0] and 0.0 < np.mean(full[0.0]) < 0.075, full
 
 
 @pytest.mark.parametrize("name", SHIPPED)

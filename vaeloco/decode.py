@@ -2,7 +2,10 @@
 
 Each tick the drive signal (``shared.drive_signal``) is written into the drive dimension,
 z[d] = offset + sign * A sin^3(phi); the decoder's first row (the current state) gives that
-tick's joint angles and the predictor's first row its feet-in-contact probabilities. Modes:
+tick's joint angles and the predictor's first row its feet-in-contact probabilities. The drive
+signal uses the checkpoint's calibration (``LatentInfo.drive_calibration``: the phase rate and
+hold that make the predicted swing last swing_s and the full support stance_s) when it has one;
+``calibrated=False`` gives eqs. 7-9 as written. Modes:
 
 - ``fixed`` (default): the other dims are the checkpoint's ``z_nominal`` (the centre of the
   held-out trot's latent orbit, ``shared.vae_latent``); no encoder in the loop: what the latent
@@ -47,15 +50,17 @@ class DecodeResult:
 
 
 def drive_latents(model: VaeModel, swing_s: float, stance_s: float, amplitude: float,
-                  ticks: int, trot: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  ticks: int, trot: bool = False,
+                  calibrated: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(z (T, latent), drive (T,), phase (T,)) with constant gait parameters; ``trot`` also
     writes the trot signal (§V-A: the second oscillation, pi/2 out of phase, sets the step
     length): z[t] = nominal + (A / A_data) (centre - nominal + sign A_t sin(phi + lag)), so that
-    amplitude 0 stands on the nominal latent and the data's amplitude follows the data's orbit."""
+    amplitude 0 stands on the nominal latent and the data's amplitude follows the data's orbit.
+    ``calibrated``: the drive signal with the checkpoint's calibration (if it has one)."""
     info = model.latent
     if info is None:
         raise ValueError("checkpoint has no drive dimension (train it to the end first)")
-    signal = DriveSignal()
+    signal = DriveSignal(CONTROL_RATE_HZ, info.drive_calibration() if calibrated else None)
     drive = np.empty(ticks)
     phase = np.empty(ticks)
     for i in range(ticks):
@@ -118,16 +123,18 @@ def decode_feedback(model: VaeModel, drive_z: np.ndarray,
 def decode_open_loop(model_path: Path, swing_s: float = 0.5, stance_s: float = 0.075,
                      amplitude: float | None = None, seconds: float = 4.0,
                      action: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                     plot: Path | None = None, mode: str = "fixed") -> DecodeResult:
+                     plot: Path | None = None, mode: str = "fixed",
+                     calibrated: bool = True) -> DecodeResult:
     """Decode ``seconds`` of drive signal; ``amplitude`` None = the dataset's (checkpoint's);
-    ``mode`` "fixed", "drive_trot" or "feedback" (module docstring)."""
+    ``mode`` "fixed", "drive_trot" or "feedback" (module docstring); ``calibrated`` False: the
+    uncalibrated drive mapping (eqs. 7-9 as written)."""
     model = load_model(model_path)
     if model.latent is None:
         raise ValueError(f"{model_path} has no drive dimension")
     amp = model.latent.drive_amplitude if amplitude is None else float(amplitude)
     ticks = int(round(seconds * CONTROL_RATE_HZ))
     z, drive, phase = drive_latents(model, swing_s, stance_s, amp, ticks,
-                                    trot=mode == "drive_trot")
+                                    trot=mode == "drive_trot", calibrated=calibrated)
     if mode in ("fixed", "drive_trot"):
         states, prob = decode_latents(model, z, action)
     elif mode == "feedback":

@@ -1,7 +1,11 @@
-"""``model_info(path)``: what a checkpoint is, its drive / trot dims and its model card."""
+"""``model_info(path)``: what a checkpoint is, its drive / trot dims, its drive calibration and
+its model card. ``python -m vaeloco.model_info --calibrate models/<name>`` adds the drive
+calibration to a checkpoint (metadata only, no retraining: ``vaeloco.train.calibrate_checkpoint``).
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -33,5 +37,38 @@ def model_info(path: Path) -> str:
                   f"active dims (posterior variance < 0.5): {info.extra.get('active_dims')}; "
                   f"smallest posterior variance (the paper's rule): dim "
                   f"{info.extra.get('smallest_variance_dim')}"]
+        calibration = info.drive_calibration()
+        if calibration is None:
+            lines.append("drive calibration: none (uncalibrated drive mapping, eqs. 7-9)")
+        else:
+            amp = info.drive_amplitude
+            f_a, f_b = (calibration.swing_fraction(p, amp) for p in (0, 1))
+            crossing_per_swing = calibration.crossing_ticks(1, 0, 1.0, amp, 1.0)
+            lines.append(
+                f"drive calibration: pair A (LF+RH) predicted in swing above drive value "
+                f"{calibration.swing_threshold_a:.5f}, pair B below "
+                f"-{calibration.swing_threshold_b:.5f}; at the dataset amplitude {amp:.3f} a "
+                f"sin^3 drive is outside the band for {f_a:.3f} / {f_b:.3f} of a half-cycle "
+                f"(phase rate x f_p, hold = stance less the crossing; the full support cannot "
+                f"be shorter than {crossing_per_swing:.3f} x swing_s)")
     lines += ["card:", json.dumps(model.card, indent=2)]
     return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("paths", nargs="+", type=Path, help="model.pt files or their folders")
+    parser.add_argument("--calibrate", action="store_true",
+                        help="add the drive calibration to the checkpoints and their cards")
+    args = parser.parse_args(argv)
+    for path in args.paths:
+        path = path / "model.pt" if path.is_dir() else path
+        if args.calibrate:
+            from vaeloco.train import calibrate_checkpoint
+
+            calibrate_checkpoint(path)
+        print(model_info(path))
+
+
+if __name__ == "__main__":
+    main()

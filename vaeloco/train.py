@@ -45,7 +45,7 @@ from shared.features import (
     window_offsets,
 )
 from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_latent import centre_offset, find_latent_dims, posterior
+from shared.vae_latent import calibrate_drive, centre_offset, find_latent_dims, posterior
 from shared.vae_model import LatentInfo, save_checkpoint
 
 VAL_EVERY = 10  # every 10th episode is held out (10 %)
@@ -182,7 +182,7 @@ def discover_latent(net: VaeNet, episode: EpisodeArrays, stats: FeatureStats,
         info = find_latent_dims(mu, logvar, episode.contact[ks])
     except ValueError:
         return None, None
-    info = centre_offset(net, info)
+    info = calibrate_drive(net, centre_offset(net, info))
     return info, windows[info.extra["nominal_index"]]
 
 
@@ -227,6 +227,15 @@ def write_card(out: Path, card: dict[str, Any]) -> None:
             f"offset {latent['drive_offset']:.3f}, amplitude {latent['drive_amplitude']:.3f}), "
             f"trot dim {latent['trot_dim']} (phase {latent['trot_phase_rad']:+.2f} rad rel. "
             f"drive), gait frequency {latent['gait_frequency_hz']:.3f} Hz")
+        if latent.get("swing_threshold_a") is not None:
+            lines.append(
+                f"- drive calibration: the predictor calls pair A (LF+RH) in swing above a drive "
+                f"value of {latent['swing_threshold_a']:.4f}, pair B below "
+                f"-{latent['swing_threshold_b']:.4f} (other dims at z_nominal); a sin^3 drive "
+                f"of the dataset amplitude is outside that band for "
+                f"{latent.get('swing_fraction_a', float('nan')):.3f} / "
+                f"{latent.get('swing_fraction_b', float('nan')):.3f} of each half-cycle, which "
+                f"the calibrated drive mapping (shared.drive_signal) compensates")
     lines += ["", f"Written {card['updated']}. Metrics per evaluation: `metrics.jsonl`.", ""]
     (out / "card.md").write_text("\n".join(lines))
 
@@ -336,9 +345,7 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
                 "wall_s": wall_s, "step_time_ms": 1e3 * wall_s / max(step, 1),
                 "device": str(dev) if dev.type == "cuda" else f"cpu ({threads} thread)",
                 "train": train_avg, "val": val, "val_windows": int(val_rows.numel()),
-                "latent": None if info is None else
-                {k: v for k, v in info.to_dict().items()
-                 if k not in ("z_nominal", "posterior_var", "mean_var", "extra")},
+                "latent": card_latent(info),
                 "latent_source": f"held-out episode {longest_val.name}",
                 "data_q_jerk_radps3": jerk_ref,
                 "torch": str(torch.__version__),
@@ -403,6 +410,37 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
     return out / "model.pt"
 
 
+def card_latent(info: LatentInfo | None) -> dict[str, Any] | None:
+    """The card's summary of a checkpoint's latent info (the per-dim lists left out)."""
+    if info is None:
+        return None
+    out = {k: v for k, v in info.to_dict().items()
+           if k not in ("z_nominal", "posterior_var", "mean_var", "extra")}
+    fractions = info.extra.get("swing_fraction_at_data_amplitude")
+    if fractions is not None:
+        out["swing_fraction_a"], out["swing_fraction_b"] = fractions
+    return out
+
+
+def calibrate_checkpoint(model_path: Path) -> LatentInfo:
+    """Add the drive calibration (:func:`shared.vae_latent.calibrate_drive`) to a checkpoint's
+    latent info and card; weights, statistics and nominal window are rewritten unchanged."""
+    from shared.vae_model import load_model
+
+    model_path = Path(model_path)
+    model = load_model(model_path, num_threads=None)
+    if model.latent is None:
+        raise ValueError(f"{model_path}: checkpoint has no drive dimension to calibrate")
+    info = calibrate_drive(model.net, model.latent)
+    card = dict(model.card)
+    card["latent"] = card_latent(info)
+    card["drive_calibrated"] = datetime.now(UTC).isoformat(timespec="seconds")
+    save_checkpoint(model_path, model.net, model.stats, model.anchor, info, card,
+                    model.nominal_window)
+    write_card(model_path.parent, card)
+    return info
+
+
 def refresh_latent(model_path: Path, data: Path) -> LatentInfo | None:
     """Re-run the drive / trot discovery of a checkpoint on the longest held-out episode of
     ``data`` (same split rule as training) and rewrite the checkpoint and its card."""
@@ -417,9 +455,7 @@ def refresh_latent(model_path: Path, data: Path) -> LatentInfo | None:
     longest = max((e for e in episodes if e is not None), key=lambda e: e.features.shape[0])
     info, nominal_window = discover_latent(model.net, longest, model.stats)
     card = dict(model.card)
-    card["latent"] = None if info is None else {
-        k: v for k, v in info.to_dict().items()
-        if k not in ("z_nominal", "posterior_var", "mean_var", "extra")}
+    card["latent"] = card_latent(info)
     card["latent_source"] = f"held-out episode {longest.name}"
     card["data_q_jerk_radps3"] = q_jerk_stats([e for e in episodes if e is not None])
     card["latent_refreshed"] = datetime.now(UTC).isoformat(timespec="seconds")

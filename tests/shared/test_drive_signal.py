@@ -8,7 +8,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shared.drive_signal import DriveSignal, hold_ticks, swing_ticks
+from shared.drive_signal import (
+    MIN_SWING_FRACTION,
+    DriveCalibration,
+    DriveSignal,
+    hold_ticks,
+    swing_ticks,
+)
 
 
 def run(signal: DriveSignal, ticks: int, swing_s: float, stance_s: float,
@@ -117,3 +123,67 @@ def test_phase_monotone_continuous_exact_holds_under_changes(changes) -> None:
                 assert length == hold_ticks(stance_s)
                 assert all(holding[i:i + length])
         i += length
+
+
+# --- calibrated mapping (a model's predicted swing / full-support band on the drive value) -----
+
+CALIBRATION = DriveCalibration(swing_threshold_a=0.014, swing_threshold_b=0.003,
+                               support_edge_a=0.006, support_edge_b=0.0028)
+
+
+def band_runs(values: np.ndarray, cal: DriveCalibration) -> tuple[list[int], list[int]]:
+    """Lengths of the runs of 'a pair in swing' and of 'inside the full-support band', the
+    runs cut by the ends dropped."""
+    swing = (values > cal.swing_threshold_a) | (values < -cal.swing_threshold_b)
+    support = (values < cal.support_edge_a) & (values > -cal.support_edge_b)
+    out = []
+    for flags in (swing, support):
+        runs = runs_of(flags)[1:-1]
+        out.append([length for flag, length in runs if flag])
+    return out[0], out[1]
+
+
+def test_calibrated_swing_and_support_last_the_commanded_ticks() -> None:
+    amplitude = 1.6
+    for swing_s, stance_s in ((0.5, 0.075), (0.3, 0.075), (0.15, 0.2), (0.3, 0.05)):
+        signal = DriveSignal(calibration=CALIBRATION)
+        values, _ = run(signal, 4000, swing_s, stance_s, amplitude)
+        swings, supports = band_runs(values, CALIBRATION)
+        assert len(swings) >= 6 and len(supports) >= 6
+        assert all(abs(n - swing_s * 400) <= 1 for n in swings), (swing_s, swings)
+        assert all(abs(n - stance_s * 400) <= 2 for n in supports), (stance_s, supports)
+        f_a = CALIBRATION.swing_fraction(0, amplitude)
+        assert 0.8 < f_a < 0.95  # the uncalibrated swing would be this fraction of swing_s
+
+
+def test_calibrated_zero_stance_keeps_the_band_crossing() -> None:
+    signal = DriveSignal(calibration=CALIBRATION)
+    values, phases = run(signal, 2000, 0.3, 0.0, 1.6)
+    _, supports = band_runs(values, CALIBRATION)
+    crossing = CALIBRATION.crossing_ticks(0, 1, 0.3, 1.6)
+    assert supports and all(abs(n - crossing) <= 2 for n in supports) and 0 < crossing < 0.2 * 0.3 * 400
+    assert (np.diff(phases) > 0).all()  # no hold: the phase never stops
+
+
+def test_calibrated_phase_rate_scales_with_the_swing_fraction() -> None:
+    signal = DriveSignal(calibration=CALIBRATION)
+    _, phases = run(signal, 3, 0.5, 0.0, 1.6)
+    f_a = CALIBRATION.swing_fraction(0, 1.6)
+    assert math.isclose(phases[2] - phases[1], math.pi * f_a / 200, rel_tol=1e-12)
+    assert CALIBRATION.swing_fraction(0, 0.0) == MIN_SWING_FRACTION
+    assert DriveCalibration(0.0, 0.0, 0.0, 0.0).swing_fraction(1, 1.6) == 1.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(gait, min_size=1, max_size=12))
+def test_calibrated_phase_monotone_and_continuous_under_changes(changes) -> None:
+    """Calibrated, parameters changing at arbitrary ticks: the phase never goes back, never
+    steps by more than pi / (swing_s f_c), and the value stays A sin^3 of it."""
+    signal = DriveSignal(calibration=CALIBRATION)
+    for swing_s, stance_s, amplitude, ticks in changes:
+        for _ in range(ticks):
+            before, phi = signal.phase_unwrapped_rad, signal.phase_rad
+            value = signal.step(swing_s, stance_s, amplitude)
+            step = signal.phase_unwrapped_rad - before
+            assert 0.0 <= step <= math.pi / swing_ticks(swing_s) + 1e-12
+            assert math.isclose(value, amplitude * math.sin(phi) ** 3, abs_tol=1e-12)
