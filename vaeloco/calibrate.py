@@ -95,14 +95,19 @@ def threshold_from(max_elbo: float, margin: float) -> float:
 
 def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae",
               model_path: Path = DEFAULT_MODEL, seed: int = 0, commands: str = "random",
-              margin: float = 0.2, resample_s: float = 5.0, write: bool = True,
-              progress: bool = True) -> dict[str, Any]:
-    """Walk, measure, and (``write``) store ``monitor.json`` beside ``model_path``; returns it."""
+              margin: float = 0.2, resample_s: float = 5.0, swing_s: float | None = None,
+              write: bool = True, progress: bool = True) -> dict[str, Any]:
+    """Walk, measure, and (``write``) store ``monitor.json`` beside ``model_path``; returns it.
+
+    ``swing_s``: walk at this swing duration instead of the planner's nominal one. The file keeps
+    one entry per (robot, planner, swing) in ``modes``; the top level is the latest run.
+    """
     if minutes <= 0 or margin < 0:
         raise ValueError("minutes must be > 0 and margin >= 0")
     model_path = Path(model_path)
     monitor = MonitorConfig(model_path=model_path, threshold=NO_THRESHOLD, respond=False)
-    loop = WalkLoop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor))
+    loop = WalkLoop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
+                               swing_s=swing_s))
     walk = nominal_walk(loop, 60.0 * minutes, seed, commands, resample_s, progress,
                         desc=f"calibrating ({planner})")
     if walk["fell"] is not None:
@@ -142,6 +147,26 @@ def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae
     }
     if write:
         path = calibration_path(model_path)
+        result["modes"] = _merged_modes(path, result)
         path.write_text(json.dumps(result, indent=2) + "\n")
         result["path"] = str(path)
     return result
+
+
+def _mode_key(entry: dict[str, Any]) -> tuple[str, str, float]:
+    return (entry["robot"], entry["planner"], round(entry["walking"]["gait"]["swing_s"], 4))
+
+
+def _merged_modes(path: Path, result: dict[str, Any]) -> list[dict[str, Any]]:
+    """The walking modes already calibrated for the same model, this one replaced or added."""
+    modes: list[dict[str, Any]] = []
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+        if old.get("model_sha256") == result["model_sha256"]:
+            previous = old.get("modes") or [old]  # a file from before modes: one mode
+            modes = [m for m in previous if _mode_key(m) != _mode_key(result)]
+    entry = {k: v for k, v in result.items() if k != "modes"}
+    return sorted([*modes, entry], key=lambda m: m["walking"]["gait"]["swing_s"])

@@ -312,14 +312,17 @@ def decode(model_path: Path, swing_s: float, stance_s: float, amplitude: float |
               show_default=True, help="Twist commands: the dataset's random ones, or none.")
 @click.option("--margin", type=click.FloatRange(0.0, 10.0), default=0.2, show_default=True,
               help="Threshold = (1 + margin) x the nominal maximum.")
+@click.option("--swing", "swing_s", type=click.FloatRange(0.1, 0.6), default=None,
+              help="Swing duration to walk at, s (default: the planner's nominal one).")
 @click.option("--seed", type=int, default=0, show_default=True)
 def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, commands: str,
-              margin: float, seed: int) -> None:
+              margin: float, swing_s: float | None, seed: int) -> None:
     """Walk nominally in-process and store the monitor's ELBO threshold beside the model."""
     from vaeloco.calibrate import calibrate as run_calibration
 
     try:
-        result = run_calibration(robot, minutes, planner_mode, model_path, seed, commands, margin)
+        result = run_calibration(robot, minutes, planner_mode, model_path, seed, commands, margin,
+                                 swing_s=swing_s)
     except RuntimeError as exc:
         raise click.ClickException(str(exc)) from None
     stats = result["stats"]["elbo"]

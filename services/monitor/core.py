@@ -45,7 +45,10 @@ active, so the response never compounds.
 
 Threshold: ``MonitorConfig.threshold`` if given, else the calibration stored beside the
 checkpoint (``monitor.json``, written by ``vaeloco calibrate``), else the paper's real-robot value
-11.0 (§V-H).
+11.0 (§V-H). A model trained on one trot (swing 0.5 s) finds other cadences less likely, so the
+nominal ELBO depends on the swing duration (measured with the expert walking: max ~30 at 0.5 s,
+~110 at 0.25 s): the file holds one threshold per calibrated walking mode and the monitor uses
+the one whose swing is nearest the nominal swing (the operator's, outside our own override).
 """
 
 from __future__ import annotations
@@ -138,22 +141,38 @@ def load_calibration(model_path: Path) -> dict[str, Any] | None:
     return data
 
 
-def resolve_threshold(config: MonitorConfig) -> tuple[float, str]:
-    """(threshold, where it came from): the config's, the calibration's, or the paper's."""
+def calibrated_modes(data: dict[str, Any]) -> list[tuple[float, float]]:
+    """(nominal swing_s, threshold) of each walking mode a calibration file holds."""
+    modes = [(float(m["walking"]["gait"]["swing_s"]), float(m["threshold"]))
+             for m in data.get("modes", []) if isinstance(m, dict) and "threshold" in m]
+    if not modes:
+        swing = data.get("walking", {}).get("gait", {}).get("swing_s", 0.5)
+        modes = [(float(swing), float(data["threshold"]))]
+    return modes
+
+
+def resolve_threshold(config: MonitorConfig) -> tuple[list[tuple[float, float]], str]:
+    """((swing_s, threshold) per calibrated walking mode, where they came from): the config's
+    threshold for every swing, the calibration file's, or the paper's."""
     if config.threshold is not None:
-        return float(config.threshold), "config"
+        return [(0.0, float(config.threshold))], "config"
     data = load_calibration(config.model_path)
     if data is None:
         log.warning("no calibration beside %s: using the paper's threshold %.1f "
                     "(run `vaeloco calibrate`)", config.model_path, PAPER_THRESHOLD)
-        return PAPER_THRESHOLD, "paper"
-    source = str(calibration_path(config.model_path))
+        return [(0.0, PAPER_THRESHOLD)], "paper"
+    source = str(calibration_path(config.model_path).name)
     sha = data.get("model_sha256")
     if sha and Path(config.model_path).exists() and sha != file_sha256(Path(config.model_path)):
         log.warning("%s was calibrated for another version of %s: recalibrate", source,
                     config.model_path)
         source += " (stale: model changed)"
-    return float(data["threshold"]), source
+    return calibrated_modes(data), source
+
+
+def threshold_for(modes: list[tuple[float, float]], swing_s: float) -> float:
+    """The threshold of the calibrated walking mode whose swing is nearest ``swing_s``."""
+    return min(modes, key=lambda mode: abs(mode[0] - swing_s))[1]
 
 
 # ------------------------------------------------------------------------------------------
@@ -203,7 +222,8 @@ class MonitorCore:
         self.config = config or MonitorConfig()
         self.robot = robot
         self.model = model or load_model(self.config.model_path)
-        self.threshold, self.threshold_source = resolve_threshold(self.config)
+        self.threshold_modes, self.threshold_source = resolve_threshold(self.config)
+        self.threshold = self.threshold_modes[0][1]
         cfg = self.model.config
         self.horizon = cfg.horizon
         self._row_divisor = {"row": cfg.horizon, "mean": cfg.horizon * cfg.state_dim}.get(
@@ -281,6 +301,8 @@ class MonitorCore:
         self._last_k = state.k
         t_s = float(state.t)
         if not self.override_active(t_s) or self._nominal_swing_s is None:
+            if gait.swing_s != self._nominal_swing_s:
+                self.threshold = threshold_for(self.threshold_modes, gait.swing_s)
             self._nominal_swing_s = gait.swing_s
         self.features.push(state)
         armed = self._update_armed(t_s, gait)

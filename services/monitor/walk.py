@@ -66,6 +66,7 @@ class WalkConfig:
     model_path: Path | None = None  # None: the monitor config's model
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     gait: GaitParams | None = None  # None: default_gait(planner)
+    swing_s: float | None = None  # replaces the gait's swing duration (constant-cadence runs)
     friction: float = 0.8
 
 
@@ -100,6 +101,8 @@ class WalkLoop:
             latent = self.monitor.model.latent
             amplitude = None if latent is None else latent.drive_amplitude
         self.gait0 = config.gait or default_gait(config.planner, amplitude)
+        if config.swing_s is not None:
+            self.gait0 = dataclasses.replace(self.gait0, swing_s=config.swing_s)
         self.operator = OperatorCore(self.gait0)
         self.state = self.sim.state
         self.overrides = 0
