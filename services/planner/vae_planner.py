@@ -46,6 +46,12 @@ class VaePlannerConfig:
     model_path: Path = DEFAULT_MODEL
     latent_cutoff_hz: float = 10.0  # 2nd-order Butterworth on the latent trajectory (§IV-C)
     contact_threshold: float = 0.5  # predicted probability above which a foot is in stance
+    # What the WBC's swing-foot task tracks: "joints" = forward kinematics of the decoded joint
+    # angles (§III-B); "feet" = the decoded foot positions (ee) placed with the planned base pose.
+    swing_reference: str = "joints"
+    # Polynomial degree of the fit that smooths each decoded horizon before differentiating it
+    # (ours: see HorizonFit); 3 = cubic over the 20 rows.
+    horizon_fit_degree: int = 3
 
 
 class VaePlanner:
@@ -62,12 +68,13 @@ class VaePlanner:
         cfg = self.model.config
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
-        self.drive = DriveSignal(RATE_HZ)
+        self.drive = DriveSignal(RATE_HZ, self.latent.drive_calibration())
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
         self.last_z: np.ndarray | None = None  # filtered latent of the last tick (for logs)
         self.last_drive = 0.0
+        self._fit: HorizonFit | None = None
 
     def reset(self) -> None:
         self.features.reset()
@@ -93,8 +100,10 @@ class VaePlanner:
                         gait: GaitParams) -> Plan:
         horizon = rows.shape[0]
         dt = 1.0 / RATE_HZ
+        fit = self._horizon_fit(horizon)
+        rows = fit.smooth(rows)
         q = rows[:, FEATURE_SLICES["q"]]
-        qd = np.gradient(q, dt, axis=0)
+        qd = fit.rate(rows[:, FEATURE_SLICES["q"]])
         twist_base = rows[:, FEATURE_SLICES["cdot"]]
         dc = rows[:, FEATURE_SLICES["dc"]]
         # Base pose: yaw and x, y integrated from the measured pose with the decoded twist;
@@ -115,8 +124,46 @@ class VaePlanner:
             base_quat[i]).T for i in range(horizon)]).reshape(horizon, 12)
         contact = np.vstack([contacts, np.repeat(contacts[-1:], horizon - contacts.shape[0], 0)])
         self._seq += 1
-        return Plan(k=state.k, seq=self._seq, source="vae", swing_reference="joints",
+        return Plan(k=state.k, seq=self._seq, source="vae",
+                    swing_reference=self.config.swing_reference,
                     base_pos_world=base_pos, base_quat_world=base_quat,
                     base_twist_base=twist_base, q=q, qd=qd, foot_pos_world=feet_world,
-                    foot_vel_world=np.gradient(feet_world, dt, axis=0),
+                    foot_vel_world=fit.rate(feet_world),
                     contact=contact.astype(float), gait=gait)
+
+    def _horizon_fit(self, horizon: int) -> HorizonFit:
+        if self._fit is None or self._fit.rows != horizon:
+            self._fit = HorizonFit(horizon, self.config.horizon_fit_degree, 1.0 / RATE_HZ)
+        return self._fit
+
+
+class HorizonFit:
+    """Least-squares polynomial fit of a decoded horizon, row by row (Savitzky-Golay style).
+
+    The decoder's rows carry an error of ~1 % of each feature's spread that is independent from
+    row to row (0.01-0.02 rad between neighbouring rows of q); finite differences at 400 Hz turn
+    it into joint rates of several rad/s and accelerations of 10^3 rad/s^2 even for a standing
+    robot. Projecting each channel onto polynomials of ``degree`` in time over the 47.5 ms
+    horizon keeps the motion (a 0.1-0.6 s swing is smooth at that scale) and gives the rates
+    analytically.
+    """
+
+    def __init__(self, rows: int, degree: int, dt_s: float) -> None:
+        self.rows = rows
+        t = np.arange(rows) * dt_s
+        degree = min(degree, rows - 1)
+        basis = np.vander(t, degree + 1, increasing=True)  # (rows, degree + 1)
+        d_basis = np.zeros_like(basis)
+        for p in range(1, degree + 1):
+            d_basis[:, p] = p * t ** (p - 1)
+        pinv = np.linalg.pinv(basis)  # (degree + 1, rows)
+        self._smooth = basis @ pinv
+        self._rate = d_basis @ pinv
+
+    def smooth(self, values: np.ndarray) -> np.ndarray:
+        """The fitted values (rows, ...) of ``values`` (rows, ...)."""
+        return np.tensordot(self._smooth, values, axes=1)
+
+    def rate(self, values: np.ndarray) -> np.ndarray:
+        """The time derivative [1/s] of the fit of ``values``."""
+        return np.tensordot(self._rate, values, axes=1)
