@@ -41,7 +41,8 @@ started). The first disturbed sample after a quiet spell emits a DisturbanceEven
 ``response_swing_factor`` x the nominal swing (paper: 250 -> 125 ms) for ``response_duration_s``
 = 1.5 s; the operator merges it and lets it expire. A start while our override is still active
 does not extend it. The nominal swing is the operator's swing seen while no override of ours is
-active, so the response never compounds.
+active (nor in the 0.5 s after it, while the operator ramps back), so the response never
+compounds.
 
 Threshold: ``MonitorConfig.threshold`` if given, else the calibration stored beside the
 checkpoint (``monitor.json``, written by ``vaeloco calibrate``), else the paper's real-robot value
@@ -78,6 +79,9 @@ CALIBRATION_NAME = "monitor.json"  # beside the checkpoint
 CALIBRATION_FORMAT = "vaeloco.monitor/1"
 PAPER_THRESHOLD = 11.0  # §V-H: the ELBO threshold of the push experiments on the real robot
 MIN_SWING_S = 0.1  # GaitOverride's lower bound
+# ours: after our override expires the operator ramps the swing back (2 s/s: 0.125 s for
+# 0.25 s); the nominal swing is not re-read before this
+NOMINAL_SETTLE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -300,7 +304,7 @@ class MonitorCore:
             self.reset()
         self._last_k = state.k
         t_s = float(state.t)
-        if not self.override_active(t_s) or self._nominal_swing_s is None:
+        if t_s >= self._override_until_s + NOMINAL_SETTLE_S or self._nominal_swing_s is None:
             if gait.swing_s != self._nominal_swing_s:
                 self.threshold = threshold_for(self.threshold_modes, gait.swing_s)
             self._nominal_swing_s = gait.swing_s

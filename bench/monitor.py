@@ -1,0 +1,109 @@
+"""The monitor: false alarms in nominal walking after calibration, the smallest detected push and
+its detection latency, and the cost of one ELBO sample. In one process, lockstep (sim + planner +
+WBC + operator + monitor cores), the threshold from ``monitor.json`` beside the model.
+
+    python -m bench.monitor [--planner expert] [--nominal-minutes 2] [--forces 40,60,80,100,150]
+                            [--trials 3] [--seed 1]
+
+Nominal: walking with the dataset's random twist commands (resampled every 5 s) with a seed
+other than the calibration's; every start event is a false alarm. Sweep: lateral 0.1 s pushes
+while walking in place, pushed at ``trials`` gait phases; a push counts as detected when the
+monitor's ``start`` event comes within 50 ms of the push's onset in every trial. The planner is a
+parameter; the VAE planner does not walk closed loop yet, so the recorded numbers use the expert.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from bench.common import percentiles_ms, save
+from services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore
+from services.monitor.walk import WalkConfig, WalkLoop
+from vaeloco.calibrate import nominal_walk, summary
+from vaeloco.experiment import push_trial
+
+
+def bench_nominal(planner: str, minutes: float, seed: int) -> dict:
+    loop = WalkLoop(WalkConfig(planner=planner, seed=seed, monitor=MonitorConfig(respond=False)))
+    walk = nominal_walk(loop, 60.0 * minutes, seed, "random", progress=True,
+                        desc="nominal walk")
+    return {"planner": planner, "minutes": minutes, "seed": seed,
+            "threshold": loop.monitor.threshold, "threshold_source": loop.monitor.threshold_source,
+            "fell": walk["fell"], "samples": int(walk["elbo"].size),
+            "events": len([e for e in walk["events"] if e["kind"] == "start"]),
+            "elbo": summary(walk["elbo"]) if walk["elbo"].size else None}
+
+
+def bench_sweep(planner: str, forces: list[float], trials: int) -> dict:
+    rows = []
+    for force in forces:
+        for trial in range(trials):
+            row = push_trial(force, None, False, planner, push_at_s=3.0 + 0.15 * trial,
+                             observe_s=0.5, seed=trial)
+            rows.append({k: row[k] for k in ("force_n", "push_at_s", "detected",
+                                             "detect_latency_ms", "detected_within_50ms",
+                                             "pre_push_max_elbo", "post_push_max_elbo",
+                                             "events_before_push", "threshold",
+                                             "peak_lateral_velocity_mps", "survived")})
+            print(f"  {force:6.1f} N at {row['push_at_s']:.2f} s: detected {row['detected']} "
+                  f"latency {row['detect_latency_ms']} ms, peak ELBO "
+                  f"{row['post_push_max_elbo']:.1f} (threshold {row['threshold']:.1f})",
+                  flush=True)
+    detected = [f for f in forces
+                if all(r["detected_within_50ms"] for r in rows if r["force_n"] == f)]
+    smallest = min(detected) if detected else None
+    latencies = [r["detect_latency_ms"] for r in rows if r["force_n"] == smallest]
+    return {"planner": planner, "trials": trials, "rows": rows,
+            "smallest_detected_within_50ms_n": smallest,
+            "latency_ms_at_smallest": latencies}
+
+
+def bench_cost(model_names: list[str], ticks: int = 2000) -> dict:
+    """Wall time of MonitorCore.step on a recorded expert walk (one thread)."""
+    loop = WalkLoop(WalkConfig(planner="expert", monitor=MonitorConfig(threshold=1e12)))
+    records = [loop.step() for _ in range(ticks)]
+    out = {}
+    for name in model_names:
+        core = MonitorCore(MonitorConfig(model_path=DEFAULT_MODEL.parents[1] / name / "model.pt",
+                                         threshold=1e12))
+        sampled, other = [], []
+        for record in records:
+            t0 = time.perf_counter()
+            result = core.step(record.state, record.gait)
+            dt = time.perf_counter() - t0
+            if core.features.ready:
+                (sampled if result.sample is not None else other).append(dt)
+        out[name] = {"tick_with_sample": percentiles_ms(sampled),
+                     "tick_without_sample": percentiles_ms(other)}
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--planner", default="expert", choices=["vae", "expert"])
+    parser.add_argument("--nominal-minutes", type=float, default=2.0)
+    parser.add_argument("--forces", default="40,60,80,100,125,150")
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--skip", default="", help="comma list of: nominal, sweep, cost")
+    args = parser.parse_args()
+    skip = set(filter(None, args.skip.split(",")))
+    results: dict = {}
+    if "cost" not in skip:
+        results["cost"] = bench_cost(["anymal_b_l125_w256", "anymal_b_l6_w128"])
+        print(results["cost"], flush=True)
+    if "sweep" not in skip:
+        forces = [float(f) for f in args.forces.split(",")]
+        results["sweep"] = bench_sweep(args.planner, forces, args.trials)
+        print("smallest detected push:", results["sweep"]["smallest_detected_within_50ms_n"],
+              "N, latency", results["sweep"]["latency_ms_at_smallest"], "ms", flush=True)
+    if "nominal" not in skip and args.nominal_minutes > 0:
+        results["nominal"] = bench_nominal(args.planner, args.nominal_minutes, args.seed)
+        print("nominal:", {k: v for k, v in results["nominal"].items() if k != "elbo"},
+              flush=True)
+    save("monitor", results)
+
+
+if __name__ == "__main__":
+    main()
