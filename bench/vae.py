@@ -1,10 +1,18 @@
-"""VAE timing: batch-1 encode + decode + contacts (p50 / p99) per shipped model, and a training
-step at batch 256 (``python -m bench.vae``). One torch thread, as at run time (paper §IV-C: the
-VAE must infer in <= 1 ms)."""
+"""VAE timing (``python -m bench.vae``): batch-1 encode + decode + contacts (p50 / p99) per shipped
+model, for the run-time numpy path (:class:`shared.vae_model.NumpyVae`) and torch eager, and a
+training step at batch 256 (steps/s). One thread, as at run time (paper §IV-C: the VAE must infer
+in <= 1 ms; issue target: p99 <= 0.25 ms for the full model).
+
+The two backends are timed in alternating blocks on the same window (the checkpoint's nominal
+window, a real held-out state history), so a busy machine slows both alike; the load average
+before and after is saved with the numbers. ``--realtime`` times inference under SCHED_FIFO, the
+planner's scheduling class (needs CAP_SYS_NICE), so other processes cannot preempt it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -12,34 +20,48 @@ import numpy as np
 import torch
 
 from bench.common import percentiles_ms, save
+from shared.features import AnchorConfig, FeatureStats
+from shared.runtime import set_scheduling
 from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_model import load_model
+from shared.vae_model import VaeModel, load_model, set_blas_threads
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 PAPER_SIZES = {"anymal_b_l125_w256": (125, 256), "anymal_b_l6_w128": (6, 128)}
+BACKENDS = ("numpy", "torch")
 
 
-def inference_times(net: VaeNet, repeats: int, warmup: int = 200) -> dict[str, float]:
-    """encode -> decode -> contacts of one window, as the planner does each tick."""
-    from shared.features import AnchorConfig, FeatureStats
-    from shared.vae_model import VaeModel
+def one_tick(model: VaeModel, window: np.ndarray, action: np.ndarray) -> float:
+    """Seconds for encode -> decode -> contacts of one window, as the planner does each tick."""
+    start = time.perf_counter()
+    mu, _ = model.encode(window)
+    model.decode(mu, action)
+    model.contacts(mu)
+    return time.perf_counter() - start
 
-    cfg = net.config
-    model = VaeModel(net, FeatureStats(np.zeros(cfg.state_dim), np.ones(cfg.state_dim)),
-                     AnchorConfig(), None, {})
-    rng = np.random.default_rng(0)
-    window = rng.normal(size=(cfg.n_states, cfg.state_dim)).astype(np.float32)
+
+def inference_times(models: dict[str, VaeModel], window: np.ndarray, repeats: int,
+                    block: int = 250, warmup: int = 200) -> dict[str, dict[str, float]]:
+    """p50 / p99 per backend, the backends alternating every ``block`` calls."""
     action = np.array([0.3, 0.0, 0.1], dtype=np.float32)
-    times = []
-    for i in range(warmup + repeats):
-        start = time.perf_counter()
-        mu, _ = model.encode(window)
-        model.decode(mu, action)
-        model.contacts(mu)
-        if i >= warmup:
-            times.append(time.perf_counter() - start)
-    return percentiles_ms(times)
+    times: dict[str, list[float]] = {name: [] for name in models}
+    for model in models.values():
+        for _ in range(warmup):
+            one_tick(model, window, action)
+    while min(len(t) for t in times.values()) < repeats:
+        for name, model in models.items():
+            times[name] += [one_tick(model, window, action) for _ in range(block)]
+    return {name: percentiles_ms(t[:repeats]) for name, t in times.items()}
+
+
+def max_abs_diff(models: dict[str, VaeModel], window: np.ndarray) -> float:
+    """Largest difference between the backends' outputs (mu, logvar, decoded rows, contacts)."""
+    action = np.array([0.3, 0.0, 0.1], dtype=np.float32)
+    outs = []
+    for model in models.values():
+        mu, logvar = model.encode(window)
+        outs.append([mu, logvar, model.decode(mu, action), model.contacts(mu)])
+    return float(max(np.abs(a - b).max() for a, b in zip(*outs, strict=True)))
 
 
 def train_step_times(config: VaeConfig, batch: int, repeats: int) -> dict[str, float]:
@@ -63,30 +85,62 @@ def train_step_times(config: VaeConfig, batch: int, repeats: int) -> dict[str, f
     return percentiles_ms(times)
 
 
+def build(name: str) -> tuple[dict[str, VaeModel], np.ndarray, str]:
+    """Both backends of a shipped model (untrained if it is missing: same cost) and a window."""
+    path = MODELS / name / "model.pt"
+    if path.exists():
+        models = {b: load_model(path, backend=b) for b in BACKENDS}
+        source = str(path.relative_to(MODELS.parent))
+    else:
+        latent, width = PAPER_SIZES[name]
+        net = VaeNet(VaeConfig(latent=latent, width=width)).eval()
+        stats = FeatureStats(np.zeros(net.config.state_dim), np.ones(net.config.state_dim))
+        models = {b: VaeModel(net, stats, AnchorConfig(), None, {}, backend=b) for b in BACKENDS}
+        source = "untrained"
+    model = models["numpy"]
+    window = model.nominal_window
+    if window is None:
+        cfg = model.config
+        window = np.random.default_rng(0).normal(size=(cfg.n_states, cfg.state_dim))
+    return models, np.asarray(window, dtype=np.float32), source
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--repeats", type=int, default=3000)
     parser.add_argument("--train-repeats", type=int, default=30)
+    parser.add_argument("--realtime", action="store_true",
+                        help="time inference under SCHED_FIFO (the planner's scheduling)")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    results: dict[str, dict] = {}
+    results: dict[str, object] = {"load_average_before": list(os.getloadavg()),
+                                  "numpy_blas_one_thread": set_blas_threads(1)}
     for name in SHIPPED:
-        path = MODELS / name / "model.pt"
-        if path.exists():
-            net, source = load_model(path).net, str(path.relative_to(MODELS.parent))
-        else:  # same architecture, untrained: the timing does not depend on the weights
-            latent, width = PAPER_SIZES[name]
-            net, source = VaeNet(VaeConfig(latent=latent, width=width)).eval(), "untrained"
-        cfg = net.config
+        models, window, source = build(name)
+        cfg = models["numpy"].config
+        scheduling = set_scheduling("realtime") if args.realtime else "normal"
+        try:
+            infer = inference_times(models, window, args.repeats)
+        finally:
+            if scheduling == "realtime":
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        step = train_step_times(cfg, 256, args.train_repeats)
         entry = {"source": source, "latent": cfg.latent, "width": cfg.width,
-                 "params": sum(p.numel() for p in net.parameters()),
-                 "infer_encode_decode_contacts": inference_times(net, args.repeats),
-                 "train_step_batch256": train_step_times(cfg, 256, args.train_repeats)}
+                 "params": sum(p.numel() for p in models["numpy"].net.parameters()),
+                 "scheduling": scheduling,
+                 "infer_encode_decode_contacts": infer,
+                 "numpy_vs_torch_max_abs_diff": max_abs_diff(models, window),
+                 "train_step_batch256": step, "train_steps_per_s": 1e3 / step["p50_ms"]}
         results[name] = entry
-        inf, step = entry["infer_encode_decode_contacts"], entry["train_step_batch256"]
-        print(f"{name:22s} ({source}): infer p50 {inf['p50_ms']:.3f} ms, p99 "
-              f"{inf['p99_ms']:.3f} ms; train step (batch 256) p50 {step['p50_ms']:.1f} ms")
+        line = ", ".join(f"{b} p50 {infer[b]['p50_ms']:.3f} / p99 {infer[b]['p99_ms']:.3f} ms"
+                         for b in BACKENDS)
+        print(f"{name:22s} ({source}, {scheduling}): infer {line}; max |numpy - torch| "
+              f"{entry['numpy_vs_torch_max_abs_diff']:.2g}; train step (batch 256) p50 "
+              f"{step['p50_ms']:.1f} ms = {entry['train_steps_per_s']:.1f} steps/s")
     results["threads"] = torch.get_num_threads()
+    results["load_average_after"] = list(os.getloadavg())
+    print(f"load average before {results['load_average_before']}, after "
+          f"{results['load_average_after']}")
     save("vae", results)
 
 

@@ -4,10 +4,19 @@
 :class:`VaeModel` for batch-1 inference in the model's space, the *standardised* features
 (``standardise`` / ``unstandardise`` convert from / to feature units, ``encode_raw`` /
 ``decode_raw`` do it for you). Checkpoints load with ``torch.load(weights_only=True)``.
+
+Run-time inference (``VaeModel.encode`` / ``decode`` / ``contacts``, batch 1) goes through
+:class:`NumpyVae` by default: the torch module's weights extracted once into float32 numpy arrays,
+each layer a BLAS sgemv into a preallocated buffer, bias and ELU in place; the same float32
+arithmetic as torch eager (outputs equal to float32 rounding, checked by the tests) at a fraction
+of its per-op overhead (the planner and the monitor call it every 2.5 ms). ``backend="torch"``
+keeps torch eager. The numpy copy is taken when the model is built: call
+:meth:`VaeModel.refresh_weights` after changing ``net``'s parameters.
 """
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,9 +26,10 @@ import torch
 
 from shared.drive_signal import DriveCalibration
 from shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
-from shared.vae import VaeConfig, VaeNet
+from shared.vae import ACTION_DIM, FEET, LOGVAR_MAX, LOGVAR_MIN, VaeConfig, VaeNet
 
 CHECKPOINT_FORMAT = "vaeloco.vae/1"
+SIGMOID_CLIP = 80.0  # |logit| beyond which float32 sigmoid is 0 / 1 to rounding (no overflow)
 
 
 @dataclass
@@ -72,6 +82,108 @@ class LatentInfo:
         return cls(**{k: v for k, v in values.items() if k in cls.__dataclass_fields__})
 
 
+_BLAS_SET_THREADS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads")
+
+
+def set_blas_threads(threads: int) -> bool:
+    """Limit numpy's OpenBLAS to ``threads`` threads (process-wide, like
+    ``torch.set_num_threads``); False where numpy's BLAS is not an OpenBLAS found next to it."""
+    libs = sorted((Path(np.__file__).parent.parent / "numpy.libs").glob("lib*openblas*.so*"))
+    for lib in libs:
+        handle = ctypes.CDLL(str(lib))
+        for name in _BLAS_SET_THREADS:
+            setter = getattr(handle, name, None)
+            if setter is not None:
+                setter(int(threads))
+                return True
+    return False
+
+
+class NumpyMlp:
+    """A ``shared.vae.mlp`` (Linear, ELU, Linear, ELU, Linear) for one float32 sample at a time:
+    weights (out, in) C-contiguous, every intermediate in a buffer allocated once."""
+
+    def __init__(self, sequential: torch.nn.Sequential) -> None:
+        linears = [m for m in sequential if isinstance(m, torch.nn.Linear)]
+        self.weights = [np.array(m.weight.detach().cpu().numpy(), dtype=np.float32, order="C")
+                        for m in linears]  # copies: a snapshot of the module
+        self.biases = [np.array(m.bias.detach().cpu().numpy(), dtype=np.float32)
+                       for m in linears]
+        self.outputs = [np.empty(w.shape[0], dtype=np.float32) for w in self.weights]
+        self.scratch = [np.empty(w.shape[0], dtype=np.float32) for w in self.weights[:-1]]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """x (in,) float32, C-contiguous -> the output buffer (out,) (overwritten next call)."""
+        last = len(self.weights) - 1
+        h = x
+        for i, (w, b, out) in enumerate(zip(self.weights, self.biases, self.outputs,
+                                            strict=True)):
+            np.dot(w, h, out=out)
+            out += b
+            if i < last:  # ELU(x) = x for x > 0, exp(x) - 1 otherwise: max(x, 0) + expm1(min(x, 0))
+                neg = self.scratch[i]
+                np.minimum(out, 0.0, out=neg)
+                np.expm1(neg, out=neg)
+                np.maximum(out, 0.0, out=out)
+                out += neg
+            h = out
+        return h
+
+
+class NumpyVae:
+    """Batch-1 float32 forward passes of a :class:`VaeNet` (encoder, decoder, predictor) in numpy
+    with preallocated buffers; the results are fresh arrays."""
+
+    def __init__(self, net: VaeNet) -> None:
+        cfg = net.config
+        self.latent = cfg.latent
+        self.decoded_shape = (cfg.horizon, cfg.state_dim)
+        self.contact_shape = (cfg.contact_ticks, FEET)
+        self.encoder = NumpyMlp(net.encoder)
+        self.decoder = NumpyMlp(net.decoder)
+        self.predictor = NumpyMlp(net.predictor)
+        self._window = np.empty(cfg.n_states * cfg.state_dim, dtype=np.float32)
+        self._z_action = np.empty(cfg.latent + ACTION_DIM, dtype=np.float32)
+        self._z = np.empty(cfg.latent, dtype=np.float32)
+
+    def encode(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Standardised window (N, dim) -> posterior mean, clamped log-variance (latent,)."""
+        np.copyto(self._window, np.reshape(window, -1), casting="unsafe")
+        out = self.encoder(self._window)
+        mu = out[:self.latent].copy()
+        logvar = np.clip(out[self.latent:], LOGVAR_MIN, LOGVAR_MAX)
+        return mu, logvar
+
+    def encode_raw(self, window_raw: np.ndarray, mean: np.ndarray,
+                   std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`encode` for a window in feature units: (float32(x) - mean) / std in float32,
+        ``mean`` and ``std`` float32 (dim,)."""
+        window = self._window.reshape(-1, mean.shape[0])
+        np.copyto(window, window_raw, casting="unsafe")
+        window -= mean
+        window /= std
+        out = self.encoder(self._window)
+        return out[:self.latent].copy(), np.clip(out[self.latent:], LOGVAR_MIN, LOGVAR_MAX)
+
+    def decode(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """z (latent,), action (3,) -> standardised rows (horizon, dim)."""
+        np.copyto(self._z_action[:self.latent], np.reshape(z, -1), casting="unsafe")
+        np.copyto(self._z_action[self.latent:], np.reshape(action, -1), casting="unsafe")
+        return self.decoder(self._z_action).reshape(self.decoded_shape).copy()
+
+    def contacts(self, z: np.ndarray) -> np.ndarray:
+        """z (latent,) -> feet-in-contact probabilities (J, 4), sigmoid of the logits."""
+        np.copyto(self._z, np.reshape(z, -1), casting="unsafe")
+        logits = self.predictor(self._z)
+        prob = np.clip(logits, -SIGMOID_CLIP, SIGMOID_CLIP)  # exp stays finite, same float32
+        np.negative(prob, out=prob)
+        np.exp(prob, out=prob)
+        prob += 1.0
+        np.reciprocal(prob, out=prob)
+        return prob.reshape(self.contact_shape)
+
+
 def save_checkpoint(path: Path, net: VaeNet, stats: FeatureStats, anchor: AnchorConfig,
                     latent: LatentInfo | None = None, card: dict[str, Any] | None = None,
                     nominal_window: np.ndarray | None = None) -> Path:
@@ -104,8 +216,12 @@ class VaeModel:
 
     def __init__(self, net: VaeNet, stats: FeatureStats, anchor: AnchorConfig,
                  latent: LatentInfo | None, card: dict[str, Any],
-                 nominal_window: np.ndarray | None = None) -> None:
+                 nominal_window: np.ndarray | None = None, backend: str = "numpy") -> None:
+        if backend not in ("numpy", "torch"):
+            raise ValueError(f"backend must be 'numpy' or 'torch', not {backend!r}")
         self.net = net.eval()
+        self.backend = backend
+        self.fast: NumpyVae | None = NumpyVae(net) if backend == "numpy" else None
         self.nominal_window = nominal_window  # standardised (N, dim) or None
         self.config: VaeConfig = net.config
         self.stats = stats
@@ -127,30 +243,52 @@ class VaeModel:
         """One block of x (``q``, ``ee``, ``tau``, ``lambda``, ``cdot``, ``dc``), last axis."""
         return rows[..., FEATURE_SLICES[name]]
 
+    def refresh_weights(self) -> None:
+        """Re-extract the numpy copy of the weights (after ``net``'s parameters changed)."""
+        if self.backend == "numpy":
+            self.fast = NumpyVae(self.net)
+
     # the three networks ---------------------------------------------------------------------
-    @torch.inference_mode()
     def encode(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Standardised X_k (N, dim) -> posterior mean and log-variance (latent,)."""
+        """Standardised X_k (N, dim) -> posterior mean and log-variance (latent,), float32."""
+        if self.fast is not None:
+            return self.fast.encode(window)
+        return self._encode_torch(window)
+
+    def decode(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """z (latent,), action (3,) = (vx, vy, wz) -> standardised rows x_k..x_{k+M} (20, dim)."""
+        if self.fast is not None:
+            return self.fast.decode(z, action)
+        return self._decode_torch(z, action)
+
+    def contacts(self, z: np.ndarray) -> np.ndarray:
+        """z (latent,) -> feet-in-contact probabilities (J = 3 ticks, 4 feet)."""
+        if self.fast is not None:
+            return self.fast.contacts(z)
+        return self._contacts_torch(z)
+
+    @torch.inference_mode()
+    def _encode_torch(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = torch.from_numpy(np.asarray(window, dtype=np.float32).reshape(1, -1))
         mu, logvar = self.net.encode(x)
         return mu[0].numpy(), logvar[0].numpy()
 
     @torch.inference_mode()
-    def decode(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """z (latent,), action (3,) = (vx, vy, wz) -> standardised rows x_k..x_{k+M} (20, dim)."""
+    def _decode_torch(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
         zt = torch.from_numpy(np.asarray(z, dtype=np.float32).reshape(1, -1))
         at = torch.from_numpy(np.asarray(action, dtype=np.float32).reshape(1, -1))
         return self.net.decode(zt, at)[0].numpy()
 
     @torch.inference_mode()
-    def contacts(self, z: np.ndarray) -> np.ndarray:
-        """z (latent,) -> feet-in-contact probabilities (J = 3 ticks, 4 feet)."""
+    def _contacts_torch(self, z: np.ndarray) -> np.ndarray:
         zt = torch.from_numpy(np.asarray(z, dtype=np.float32).reshape(1, -1))
         return torch.sigmoid(self.net.contact_logits(zt))[0].numpy()
 
     # conveniences in feature units -------------------------------------------------------------
     def encode_raw(self, window_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """X_k in feature units (what :class:`shared.features.FeatureBuffer` gives)."""
+        if self.fast is not None:
+            return self.fast.encode_raw(window_raw, self._mean32, self._std32)
         return self.encode((np.asarray(window_raw, dtype=np.float32) - self._mean32)
                            / self._std32)
 
@@ -160,11 +298,14 @@ class VaeModel:
 
 
 def load_model(path: Path | str, num_threads: int | None = 1,
-               device: str = "cpu") -> VaeModel:
+               device: str = "cpu", backend: str = "numpy") -> VaeModel:
     """Load a checkpoint written by :func:`save_checkpoint`; ``num_threads`` sets torch's
-    intra-op threads (1 is fastest for batch-1 inference on these CPUs; None leaves it)."""
+    intra-op threads and numpy's OpenBLAS threads (1: batch-1 inference on one core, as the
+    planner runs; None leaves them);
+    ``backend`` of the batch-1 calls: "numpy" (default, :class:`NumpyVae`) or "torch" eager."""
     if num_threads is not None:
         torch.set_num_threads(num_threads)
+        set_blas_threads(num_threads)
     payload = torch.load(Path(path), map_location=device, weights_only=True)
     if payload.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
@@ -174,4 +315,4 @@ def load_model(path: Path | str, num_threads: int | None = 1,
     latent = LatentInfo.from_dict(payload["latent"]) if payload.get("latent") else None
     window = payload.get("nominal_window")
     return VaeModel(net, stats, AnchorConfig(**payload["anchor"]), latent, payload["card"],
-                    None if window is None else window.numpy())
+                    None if window is None else window.numpy(), backend=backend)

@@ -161,7 +161,8 @@ def test_calibrated_zero_stance_keeps_the_band_crossing() -> None:
     values, phases = run(signal, 2000, 0.3, 0.0, 1.6)
     _, supports = band_runs(values, CALIBRATION)
     crossing = CALIBRATION.crossing_ticks(0, 1, 0.3, 1.6)
-    assert supports and all(abs(n - crossing) <= 2 for n in supports) and 0 < crossing < 0.2 * 0.3 * 400
+    assert supports and all(abs(n - crossing) <= 2 for n in supports)
+    assert 0 < crossing < 0.2 * 0.3 * 400
     assert (np.diff(phases) > 0).all()  # no hold: the phase never stops
 
 

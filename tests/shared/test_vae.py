@@ -96,7 +96,7 @@ def test_checkpoint_roundtrip_bit_exact(tmp_path) -> None:
                       mean_var=[0.0] * 5)
     path = save_checkpoint(tmp_path / "m" / "model.pt", net, stats, AnchorConfig(), info,
                            {"name": "tiny", "steps": 3})
-    model = load_model(path)
+    model = load_model(path, backend="torch")  # bit-exact torch; the numpy path: test_vae_numpy
     assert model.config == SMALL and model.latent == info and model.card["steps"] == 3
     window = rng.normal(size=(8, 60))
     mu, logvar = model.encode(window)

@@ -1,0 +1,123 @@
+"""The run-time numpy forward path (``shared.vae_model.NumpyVae``) against torch eager: the same
+float32 numbers (max abs difference < 1e-5) on the shipped checkpoints and on a random net."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from shared.features import AnchorConfig, FeatureStats
+from shared.vae import VaeConfig, VaeNet
+from shared.vae_model import VaeModel, load_model
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
+TOLERANCE = 1e-5  # float32 rounding of sums in another order
+
+
+def both(net: VaeNet, stats: FeatureStats | None = None) -> tuple[VaeModel, VaeModel]:
+    cfg = net.config
+    stats = stats or FeatureStats(np.zeros(cfg.state_dim), np.ones(cfg.state_dim))
+    return (VaeModel(net, stats, AnchorConfig(), None, {}, backend="numpy"),
+            VaeModel(net, stats, AnchorConfig(), None, {}, backend="torch"))
+
+
+def max_diff(fast: VaeModel, ref: VaeModel, window: np.ndarray, action: np.ndarray,
+             z: np.ndarray) -> float:
+    """Largest |numpy - torch| over every output the planner and the monitor use."""
+    pairs = []
+    for got, want in ((fast.encode(window), ref.encode(window)),
+                      (fast.encode_raw(fast.unstandardise(window)),
+                       ref.encode_raw(ref.unstandardise(window)))):
+        pairs += list(zip(got, want, strict=True))
+    std = fast.stats.std  # decode_raw in feature units: compared in standardised units
+    pairs += [(fast.decode(z, action), ref.decode(z, action)),
+              (fast.decode_raw(z, action) / std, ref.decode_raw(z, action) / std),
+              (fast.contacts(z), ref.contacts(z))]
+    for got, want in pairs:
+        assert got.shape == want.shape and got.dtype == want.dtype
+    return float(max(np.abs(got - want).max() for got, want in pairs))
+
+
+def test_random_net_matches_torch() -> None:
+    torch.manual_seed(0)
+    cfg = VaeConfig(latent=7, width=48, n_states=10)
+    rng = np.random.default_rng(1)
+    fast, ref = both(VaeNet(cfg).eval(), FeatureStats(rng.normal(size=60),
+                                                      rng.uniform(0.5, 2.0, size=60)))
+    for _ in range(20):
+        window = rng.normal(size=(cfg.n_states, cfg.state_dim))
+        z = rng.normal(size=cfg.latent) * 2.0  # both signs through every ELU
+        assert max_diff(fast, ref, window, rng.normal(size=3), z) < TOLERANCE
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_models_match_torch(name: str) -> None:
+    """Held-out-like inputs: the nominal window with noise, its posterior mean, and latents
+    along the drive dim as the planner writes them."""
+    path = MODELS / name / "model.pt"
+    if not path.exists():
+        pytest.skip(f"{path} missing")
+    fast, ref = load_model(path), load_model(path, backend="torch")
+    assert fast.fast is not None and ref.fast is None
+    rng = np.random.default_rng(2)
+    info = fast.latent
+    for i in range(10):
+        window = fast.nominal_window + 0.3 * rng.normal(size=fast.nominal_window.shape)
+        z = np.asarray(info.z_nominal, dtype=np.float64)
+        z[info.drive_dim] = info.drive_offset + info.drive_amplitude * np.sin(0.7 * i)
+        action = np.array([0.3 * rng.normal(), 0.1 * rng.normal(), 0.2 * rng.normal()])
+        assert max_diff(fast, ref, window, action, z) < TOLERANCE
+        mu, _ = ref.encode(window)
+        assert max_diff(fast, ref, window, action, mu) < TOLERANCE
+
+
+def test_results_are_fresh_arrays() -> None:
+    """A later call must not overwrite what an earlier one returned (the buffers are reused)."""
+    torch.manual_seed(0)
+    fast, _ = both(VaeNet(VaeConfig(latent=5, width=16, n_states=8)).eval())
+    rng = np.random.default_rng(0)
+    first = [fast.encode(rng.normal(size=(8, 60)))[0], fast.decode(np.ones(5), np.zeros(3)),
+             fast.contacts(np.ones(5))]
+    kept = [a.copy() for a in first]
+    fast.encode(rng.normal(size=(8, 60)))
+    fast.decode(-np.ones(5), np.ones(3))
+    fast.contacts(-np.ones(5))
+    for a, b in zip(first, kept, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_refresh_weights_follows_the_torch_module() -> None:
+    torch.manual_seed(0)
+    net = VaeNet(VaeConfig(latent=5, width=16, n_states=8)).eval()
+    fast, ref = both(net)
+    with torch.no_grad():
+        net.predictor[-1].bias.add_(1.0)
+    z = np.zeros(5)
+    assert np.abs(fast.contacts(z) - ref.contacts(z)).max() > 1e-3  # stale copy
+    fast.refresh_weights()
+    assert np.abs(fast.contacts(z) - ref.contacts(z)).max() < TOLERANCE
+
+
+def test_saturated_contact_logits_give_0_and_1_without_overflow() -> None:
+    torch.manual_seed(0)
+    net = VaeNet(VaeConfig(latent=5, width=16, n_states=8)).eval()
+    with torch.no_grad():
+        net.predictor[-1].bias.copy_(torch.tensor([500.0, -500.0] * 6))
+    fast, ref = both(net)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        prob = fast.contacts(np.zeros(5))
+    assert np.isfinite(prob).all()
+    np.testing.assert_allclose(prob, ref.contacts(np.zeros(5)), atol=TOLERANCE)
+
+
+def test_unknown_backend_is_rejected() -> None:
+    with pytest.raises(ValueError):
+        both_net = VaeNet(VaeConfig(latent=5, width=16, n_states=8))
+        VaeModel(both_net, FeatureStats(np.zeros(60), np.ones(60)), AnchorConfig(), None, {},
+                 backend="onnx")
