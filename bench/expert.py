@@ -32,6 +32,7 @@ def bench_loop(robot: str, seconds: float, seed: int = 0) -> dict:
     total_s = planner_s + np.array(timing.wbc_s) + np.array(timing.sim_s)
     return {"planner": percentiles_ms(planner_s), "wbc": percentiles_ms(timing.wbc_s),
             "sim": percentiles_ms(timing.sim_s), "tick_total": percentiles_ms(total_s),
+            "base_solves_per_tick": loop.planner.base_solves / len(planner_s),
             "constrained_base_solves_per_tick":
                 loop.planner.base_planner.constrained_solves / len(planner_s)}
 

@@ -80,6 +80,13 @@ class ExpertPlannerConfig:
     max_yaw_accel_radps2: float = 2.0  # rate limit of the commanded yaw rate (ours)
     yaw_leash_rad: float = 0.1  # planned heading stays this close to the measured one (ours)
     foothold_freeze_fraction: float = 0.8  # a swinging foot's foothold is fixed after (ours)
+    # Base motion re-solve (ours): at a new segment, a new gait or twist, when the measured CoM
+    # left the solved trajectory by these errors, and at least every base_replan_ticks; between
+    # solves the last solution is evaluated (per-tick work: footholds kept, rows only).
+    base_replan_ticks: int = 4
+    base_replan_com_error_m: float = 0.01
+    base_replan_com_vel_error_mps: float = 0.05
+    base_replan_twist_change: float = 0.02  # m/s or rad/s of the rate-limited command
     footholds: FootholdConfig = field(default_factory=FootholdConfig)
     base: BaseMotionConfig = field(default_factory=BaseMotionConfig)
 
@@ -90,6 +97,8 @@ class ExpertPlannerConfig:
             raise ValueError("foothold_freeze_fraction must be in (0, 1]")
         if self.step_height_m < 0.0:
             raise ValueError(f"step_height_m must be >= 0, got {self.step_height_m}")
+        if self.base_replan_ticks < 1:
+            raise ValueError(f"base_replan_ticks must be >= 1, got {self.base_replan_ticks}")
 
     def gait(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> GaitParams:
         """The configured trot timing with a twist command (m/s, m/s, rad/s; base frame)."""
@@ -115,6 +124,17 @@ class MeasuredState:
     com_world: np.ndarray  # (3,)
     com_vel_world: np.ndarray  # (3,)
     base_vel_world: np.ndarray  # (3,)
+
+
+@dataclass(frozen=True)
+class _BaseSolve:
+    """A base-motion solution and what it was solved for."""
+
+    base: BaseMotion
+    k: int  # tick of the state it started from
+    segment: int
+    gait: GaitParams
+    twist_cmd: np.ndarray  # (3,) rate-limited command then
 
 
 class ExpertPlanner:
@@ -151,6 +171,8 @@ class ExpertPlanner:
         self._q_rows: np.ndarray | None = None
         self._swings_done = 0
         self.last_base_motion: BaseMotion | None = None
+        self._base_solve: _BaseSolve | None = None
+        self.base_solves = 0  # how often the base motion was solved (the rest: evaluated)
         self.last_phase: Phase = self.schedule.phase
 
     # ------------------------------------------------------------------------------ API
@@ -187,10 +209,9 @@ class ExpertPlanner:
         self._liftoff_world[lifted] = measured.feet_world[lifted]
         self._contact = contact.copy()
 
-        timeline = self.schedule.timeline(gait, self.config.lookahead_segments)
-        base = self._plan_base(measured, timeline, phase, gait)
+        base, age_s = self._base_motion(state.k, measured, phase, gait)
         self.last_base_motion = base
-        plan = self._rows(state, measured, base, gait)
+        plan = self._rows(state, measured, base, gait, age_s)
         self._seq += 1
         return plan
 
@@ -265,6 +286,31 @@ class ExpertPlanner:
             out[leg] = (xy[0], xy[1], self.ground_foot_z_m)
         return out
 
+    def _base_motion(self, k: int, measured: MeasuredState, phase: Phase,
+                     gait: GaitParams) -> tuple[BaseMotion, float]:
+        """The base motion in use and its age [s]: the last solution while it still holds (same
+        segment, gait and twist, the measured CoM on it, younger than ``base_replan_ticks``),
+        else a new one from the measured state (which also moves the coming footholds)."""
+        cfg = self.config
+        last = self._base_solve
+        if last is not None:
+            age_ticks = k - last.k
+            if (0 <= age_ticks < cfg.base_replan_ticks and phase.segment == last.segment
+                    and (gait.swing_s, gait.stance_s) == (last.gait.swing_s, last.gait.stance_s)
+                    and np.abs(self._twist_cmd - last.twist_cmd).max()
+                    <= cfg.base_replan_twist_change):
+                age_s = age_ticks * DT_S
+                com, com_vel, _ = last.base.com_at(np.array([age_s]))
+                if (np.abs(com[0] - measured.com_world[0:2]).max() <= cfg.base_replan_com_error_m
+                        and np.abs(com_vel[0] - measured.com_vel_world[0:2]).max()
+                        <= cfg.base_replan_com_vel_error_mps):
+                    return last.base, age_s
+        timeline = self.schedule.timeline(gait, cfg.lookahead_segments)
+        base = self._plan_base(measured, timeline, phase, gait)
+        self._base_solve = _BaseSolve(base, k, phase.segment, gait, self._twist_cmd.copy())
+        self.base_solves += 1
+        return base, 0.0
+
     def _plan_base(self, measured: MeasuredState, timeline: list[Segment], phase: Phase,
                    gait: GaitParams) -> BaseMotion:
         """The CoM motion over the timeline; sets the footholds of the pairs still to land."""
@@ -331,11 +377,12 @@ class ExpertPlanner:
         return change, rate
 
     def _rows(self, state: RobotState, measured: MeasuredState, base: BaseMotion,
-              gait: GaitParams) -> Plan:
-        """The plan's rows: base from the CoM motion, feet, joints by inverse kinematics."""
+              gait: GaitParams, base_age_s: float = 0.0) -> Plan:
+        """The plan's rows: base from the CoM motion (solved ``base_age_s`` ago), feet, joints by
+        inverse kinematics."""
         horizon = self.config.horizon
         t = np.arange(horizon) * DT_S
-        com, com_vel, _ = base.com_at(t)
+        com, com_vel, _ = base.com_at(t + base_age_s)
         wz = self._twist_cmd[2]
         yaw = self._yaw_ref + wz * t
         quat = np.column_stack([np.cos(yaw / 2), np.zeros(horizon), np.zeros(horizon),

@@ -1,8 +1,9 @@
 """The expert in closed loop with the WBC and the MuJoCo sim, one process, lockstep.
 
 Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
-foot positions, base twist), never from the planner. Runs are shorter than the dataset's episodes
-but cover the command ranges: the twist is resampled every 5 s uniformly from COMMAND_RANGES.
+foot positions, base twist), never from the planner. The twist is resampled every 5 s uniformly
+from COMMAND_RANGES. ANYmal B walks the issue's 120 s (24 commands); the fast trot and ANYmal C
+walk 60 s each (12 commands), which keeps this file near 4 min of lockstep on one core.
 """
 
 from __future__ import annotations
@@ -65,29 +66,37 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
     return Run(robot, config, recorder.episode(), fell)
 
 
+WALK_B_S = 120.0  # the issue's acceptance run
+WALK_B_FAST_S = 60.0
+WALK_C_S = 60.0
+
+
 @pytest.fixture(scope="module")
 def walk_b() -> Run:
-    return run("anymal_b", 30.0, seed=7)
+    return run("anymal_b", WALK_B_S, seed=7)
 
 
 @pytest.fixture(scope="module")
 def walk_b_fast() -> Run:
-    return run("anymal_b", 12.0, seed=8, swing_s=0.3, stance_s=0.05)
+    return run("anymal_b", WALK_B_FAST_S, seed=8, swing_s=0.3, stance_s=0.05)
 
 
 @pytest.fixture(scope="module")
 def walk_c() -> Run:
-    return run("anymal_c", 12.0, seed=9)
+    return run("anymal_c", WALK_C_S, seed=9)
 
 
 RUNS = ("walk_b", "walk_b_fast", "walk_c")
+REQUESTED_S = {"walk_b": WALK_B_S, "walk_b_fast": WALK_B_FAST_S, "walk_c": WALK_C_S}
 
 
 @pytest.mark.parametrize("name", RUNS)
 def test_walks_without_falling(name, request):
     r: Run = request.getfixturevalue(name)
+    # No body but a foot sphere (base, hip, thigh, shank) ever touched the ground (sim contacts).
     assert r.fell is None, r.fell
     assert r.episode["base_pos_world"][:, 2].min() > MIN_BASE_HEIGHT_M
+    assert r.episode.ticks == round(REQUESTED_S[name] / DT)
     # It really walked: the commands moved it (several decimetres).
     travel = np.linalg.norm(np.diff(r.episode["base_pos_world"][:, 0:2], axis=0), axis=1).sum()
     assert travel > 0.5
@@ -103,7 +112,7 @@ def test_tracks_the_commanded_twist(name, request):
     print(f"{name}: commands {np.round(commands, 2).tolist()}\n  linear error per window "
           f"{np.round(lin, 3)} mean {lin.mean():.3f} m/s; yaw {np.round(ang, 3)} mean "
           f"{ang.mean():.3f} rad/s")
-    assert len(lin) >= 3
+    assert len(lin) == round(REQUESTED_S[name] / 5.0)
     assert lin.mean() < 0.1
     assert ang.mean() < 0.15
 
@@ -116,7 +125,7 @@ def test_swing_and_full_stance_last_as_commanded(name, request):
     stances = expert_metrics.full_stance_durations_s(contact, DT)
     print(f"{name}: swing median {np.median(swings):.4f} s (n {swings.size}), full stance "
           f"median {np.median(stances):.4f} s (n {stances.size})")
-    assert swings.size >= 4 * 6
+    assert swings.size >= 0.9 * 2 * REQUESTED_S[name] / (r.config.swing_s + r.config.stance_s)
     assert abs(np.median(swings) - r.config.swing_s) <= 0.010
     assert stances.size >= 6
     assert abs(np.median(stances) - r.config.stance_s) <= 0.010

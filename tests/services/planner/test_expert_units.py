@@ -205,8 +205,10 @@ def test_plan_contract_and_kinematic_consistency(robot_name):
     assert np.array_equal(planner.contact_now, plan.contact[0])
     decode(encode(plan), Plan)  # satisfies the message contract
     assert np.allclose(np.linalg.norm(plan.base_quat_world, axis=1), 1.0)
-    # Row 0 starts from the measured base, level, at the planned height.
-    assert np.allclose(plan.base_pos_world[0, 0:2], state.base_pos_world[0:2], atol=1e-9)
+    # Row 0 starts from the measured base (within the base re-solve tolerance: between solves
+    # the last solution is evaluated), level, at the planned height.
+    assert np.allclose(plan.base_pos_world[0, 0:2], state.base_pos_world[0:2],
+                       atol=config.base_replan_com_error_m)
     assert np.allclose(plan.base_pos_world[:, 2], planner.base_height_m)
     # The joint rows put the feet where the plan says (IK), for every row.
     for i in (0, 10, 19):
@@ -225,6 +227,47 @@ def test_plan_contract_and_kinematic_consistency(robot_name):
     first_swing = int(np.argmax(contacts[:, 0] == 0))
     assert first_swing * DT == pytest.approx(config.start_stance_s, abs=DT)
     assert np.array_equal(contacts[first_swing], [0, 1, 1, 0])
+
+
+@pytest.mark.parametrize("robot_name", ROBOT_NAMES)
+def test_base_motion_is_solved_on_new_segments_and_disturbances_and_evaluated_between(
+        robot_name):
+    config = ExpertPlannerConfig()
+    planner = ExpertPlanner(config, get_robot(robot_name))
+    state = stand_state(robot_name)
+    gait = config.gait()
+    segments, solved = [], []
+    for k in range(400):
+        before = planner.base_solves
+        plan = planner.plan(at_tick(state, k), gait)
+        segments.append(planner.last_phase.segment)
+        solved.append(planner.base_solves > before)
+        if solved[-1]:  # a fresh solution starts at the measured base exactly
+            assert np.allclose(plan.base_pos_world[0, 0:2], state.base_pos_world[0:2],
+                               atol=1e-9)
+    solved = np.array(solved)
+    new_segment = np.concatenate([[True], np.diff(segments) != 0])
+    assert solved[new_segment].all()
+    gaps = np.diff(np.flatnonzero(solved))
+    assert gaps.max() <= config.base_replan_ticks
+    assert solved.mean() < 0.35  # mostly evaluated
+    # A kick (the measured CoM leaves the solved motion) is answered on the next tick, though
+    # neither the segment nor the solution's age asks for a solve.
+    k = 400
+    while True:
+        before = planner.base_solves
+        planner.plan(at_tick(state, k), gait)
+        k += 1
+        if planner.base_solves > before:
+            break
+    segment = planner.last_phase.segment
+    kicked = RobotState(**{**{f: getattr(state, f) for f in state.field_specs()}, "k": k,
+                           "t": k * DT, "seq": k,
+                           "base_twist_base": np.array([0.0, 0.3, 0.0, 0.0, 0.0, 0.0])})
+    before = planner.base_solves
+    planner.plan(kicked, gait)
+    assert planner.last_phase.segment == segment
+    assert planner.base_solves == before + 1
 
 
 # ------------------------------------------------------------------------------ measurements
