@@ -23,7 +23,7 @@ from bench.common import percentiles_ms, save
 from shared.features import AnchorConfig, FeatureStats
 from shared.runtime import set_scheduling
 from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_model import VaeModel, load_model, set_blas_threads
+from shared.vae_model import NumpyVae, VaeModel, load_model, set_blas_threads
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
@@ -52,6 +52,21 @@ def inference_times(models: dict[str, VaeModel], window: np.ndarray, repeats: in
         for name, model in models.items():
             times[name] += [one_tick(model, window, action) for _ in range(block)]
     return {name: percentiles_ms(t[:repeats]) for name, t in times.items()}
+
+
+def first_layer_times(model: VaeModel, window: np.ndarray, repeats: int) -> dict[str, float]:
+    """The encoder's first layer alone (one sgemv over its (width, N dim) float32 weights): the
+    part of the numpy path that streams the most memory, a floor for the whole call."""
+    layer = model.fast.encoder if model.fast is not None else NumpyVae(model.net).encoder
+    weights, out = layer.weights[0], np.empty(layer.weights[0].shape[0], dtype=np.float32)
+    x = np.ascontiguousarray(np.reshape(window, -1), dtype=np.float32)
+    times = []
+    for i in range(repeats + 200):
+        start = time.perf_counter()
+        np.dot(weights, x, out=out)
+        if i >= 200:
+            times.append(time.perf_counter() - start)
+    return percentiles_ms(times) | {"weights_mb": weights.nbytes / 1e6}
 
 
 def max_abs_diff(models: dict[str, VaeModel], window: np.ndarray) -> float:
@@ -121,6 +136,7 @@ def main() -> None:
         scheduling = set_scheduling("realtime") if args.realtime else "normal"
         try:
             infer = inference_times(models, window, args.repeats)
+            first_layer = first_layer_times(models["numpy"], window, args.repeats)
         finally:
             if scheduling == "realtime":
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -129,13 +145,16 @@ def main() -> None:
                  "params": sum(p.numel() for p in models["numpy"].net.parameters()),
                  "scheduling": scheduling,
                  "infer_encode_decode_contacts": infer,
+                 "numpy_first_encoder_layer_only": first_layer,
                  "numpy_vs_torch_max_abs_diff": max_abs_diff(models, window),
                  "train_step_batch256": step, "train_steps_per_s": 1e3 / step["p50_ms"]}
         results[name] = entry
         line = ", ".join(f"{b} p50 {infer[b]['p50_ms']:.3f} / p99 {infer[b]['p99_ms']:.3f} ms"
                          for b in BACKENDS)
         print(f"{name:22s} ({source}, {scheduling}): infer {line}; max |numpy - torch| "
-              f"{entry['numpy_vs_torch_max_abs_diff']:.2g}; train step (batch 256) p50 "
+              f"{entry['numpy_vs_torch_max_abs_diff']:.2g}; first encoder layer alone "
+              f"({first_layer['weights_mb']:.1f} MB) p50 {first_layer['p50_ms']:.3f} ms; "
+              f"train step (batch 256) p50 "
               f"{step['p50_ms']:.1f} ms = {entry['train_steps_per_s']:.1f} steps/s")
     results["threads"] = torch.get_num_threads()
     results["load_average_after"] = list(os.getloadavg())

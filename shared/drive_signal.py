@@ -33,7 +33,9 @@ band crossing. The calibrated mapping makes the predicted timing the commanded o
 
 f_p depends on the amplitude (a larger A leaves the band sooner) and is recomputed every tick; it
 is floored at :data:`MIN_SWING_FRACTION` (reached only for A < 2.9 b_p, a few hundredths in z
-units), and is 1 (uncalibrated) for a pair without a threshold.
+units), and is 1 (uncalibrated) for a pair without a threshold. The thresholds are measured with
+the other latent dims at z_nominal, i.e. for open-loop decoding; where the other dims are
+inferred (the planner's closed loop) the band can differ, and the calibration is an estimate.
 
 A step that would jump over the next multiple of pi is clamped to it (the phase is stored as a
 whole number of half-cycles plus a fraction, so "phi mod pi = 0" is exact, never a float test).

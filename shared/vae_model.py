@@ -121,12 +121,11 @@ class NumpyMlp:
                                             strict=True)):
             np.dot(w, h, out=out)
             out += b
-            if i < last:  # ELU(x) = x for x > 0, exp(x) - 1 otherwise: max(x, 0) + expm1(min(x, 0))
-                neg = self.scratch[i]
+            if i < last:  # ELU(x) = x for x > 0, expm1(x) otherwise = max(x, expm1(min(x, 0)))
+                neg = self.scratch[i]  # (expm1(x) >= x everywhere, expm1(0) = 0)
                 np.minimum(out, 0.0, out=neg)
                 np.expm1(neg, out=neg)
-                np.maximum(out, 0.0, out=out)
-                out += neg
+                np.maximum(out, neg, out=out)
             h = out
         return h
 
