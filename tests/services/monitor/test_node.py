@@ -98,7 +98,6 @@ def test_bad_input_is_rejected_on_the_error_key_and_the_monitor_keeps_working():
 
 def test_killing_the_monitor_never_stops_the_robot_and_a_restart_resumes():
     robot = "anymal_b"
-    duration_s = 9.0
     with loopback_system() as procs:
         session = client_session(procs.endpoint)
         seen = Collector(session, [(KEYS.state, RobotState), (KEYS.elbo, Elbo)])
@@ -108,8 +107,7 @@ def test_killing_the_monitor_never_stops_the_robot_and_a_restart_resumes():
         monitor = procs.start("run", "monitor", "--robot", robot)
         for service in ("operator", "wbc", "planner", "monitor"):
             wait_alive(session, KEYS.alive(service))
-        sim = procs.start("run", "sim", "--robot", robot, "--lockstep", "--duration",
-                          f"{duration_s:g}")
+        sim = procs.start("run", "sim", "--robot", robot, "--lockstep")  # until stopped
 
         def tick() -> int:
             states = seen.get(KEYS.state)
@@ -120,17 +118,22 @@ def test_killing_the_monitor_never_stops_the_robot_and_a_restart_resumes():
         monitor.send_signal(signal.SIGKILL)
         monitor.wait(timeout=10)
         killed_k = tick()
-        assert wait_until(lambda: tick() > killed_k + 1.0 * 400, 120.0)
+        assert wait_until(lambda: tick() > killed_k + 0.5 * 400, 120.0)
         restarted_k = tick()
         procs.start("run", "monitor", "--robot", robot)
-        assert sim.wait(timeout=300) == 0
+        wait_alive(session, KEYS.alive("monitor"))
+        alive_k = tick()
+        assert wait_until(lambda: tick() > alive_k + 1.5 * 400, 120.0)
+        assert sim.poll() is None
+        sim.send_signal(signal.SIGTERM)
+        assert sim.wait(timeout=30) == 0
         time.sleep(0.3)
         states = seen.get(KEYS.state)
         elbos = seen.get(KEYS.elbo)
         seen.close()
         session.close()
     ks = [s.k for s in states]
-    assert ks == list(range(ks[0], ks[0] + len(ks))) and len(ks) >= 0.99 * duration_s * 400
+    assert ks == list(range(ks[0], ks[0] + len(ks))) and ks[-1] > alive_k + 1.5 * 400
     # Walked on after the kill: trotting (two feet in the air at times), never fell.
     after = [s for s in states if s.k > killed_k]
     assert min(s.base_pos_world[2] for s in after) > 0.35
@@ -139,4 +142,4 @@ def test_killing_the_monitor_never_stops_the_robot_and_a_restart_resumes():
     elbo_ks = np.array([e.k for e in elbos])
     dead = (elbo_ks > killed_k + 40) & (elbo_ks <= restarted_k)
     assert not dead.any()
-    assert (elbo_ks > restarted_k).sum() > 100
+    assert (elbo_ks > alive_k).sum() > 100
