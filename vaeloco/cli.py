@@ -333,6 +333,75 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 
 
 @main.group()
+def experiment() -> None:
+    """The monitor's experiments (paper §V-H, §V-I), in-process, lockstep."""
+
+
+@experiment.command("push")
+@robot_option
+@click.option("--planner", "planner_mode", type=click.Choice(["vae", "expert"]), default="vae",
+              show_default=True, help="Which planner walks.")
+@click.option("--forces", default="50,100,150,200,250,300,350,400", show_default=True,
+              help="Lateral push sizes for 0.1 s, N, comma separated.")
+@click.option("--trials", type=click.IntRange(1, 50), default=3, show_default=True,
+              help="Trials per push size (different gait phases).")
+@click.option("--observe", "observe_s", type=click.FloatRange(0.5, 30.0), default=3.0,
+              show_default=True, help="Seconds after the push without a fall = survived.")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("runs/experiment_push.json"), show_default=True)
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("runs/experiment_push.png"), show_default=True)
+def experiment_push(robot: str, planner_mode: str, forces: str, trials: int, observe_s: float,
+                    out: Path, plot: Path) -> None:
+    """Largest lateral push survived at constant swing 313 / 250 ms and reactive from 250 ms."""
+    from vaeloco.experiment import push_experiment
+
+    try:
+        values = [float(f) for f in forces.split(",") if f.strip()]
+    except ValueError:
+        raise click.BadParameter("comma-separated numbers", param_hint="--forces") from None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        result = push_experiment(values, trials, planner_mode, robot, observe_s=observe_s,
+                                 out=out, plot=plot)
+    except RuntimeError as exc:
+        raise click.ClickException(str(exc)) from None
+    for name, summary in result["summary"].items():
+        click.echo(f"{name}: largest push survived {summary['largest_push_survived_n']} N; "
+                   f"survival {summary['survival_by_force']}")
+    click.echo(f"results: {out}, plot: {plot}")
+
+
+@experiment.command("transfer")
+@click.option("--planner", "planner_mode", type=click.Choice(["vae", "expert"]), default="vae",
+              show_default=True, help="Which planner walks.")
+@click.option("--samples", type=click.IntRange(100, 10**6), default=25_000, show_default=True,
+              help="KL and reconstruction samples per robot (paper: 2.5e4).")
+@click.option("--swing", "swing_s", type=click.FloatRange(0.1, 0.6), default=None,
+              help="Swing duration, s (default: the planner's nominal one).")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              show_default=True)
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("runs/experiment_transfer.json"), show_default=True)
+def experiment_transfer(planner_mode: str, samples: int, swing_s: float | None,
+                        model_path: Path, out: Path) -> None:
+    """KL and reconstruction on ANYmal B and C with the B model; Mann-Whitney U tests."""
+    from vaeloco.experiment import transfer_experiment
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        result = transfer_experiment(samples, planner_mode, model_path, swing_s, out=out)
+    except RuntimeError as exc:
+        raise click.ClickException(str(exc)) from None
+    for name, test in result["mann_whitney_u"].items():
+        click.echo(f"{name}: U = {test['U']:.6g}, p = {test['p']:.3g} (median B "
+                   f"{test['median_b']:.3f}, C {test['median_c']:.3f}; n = {test['n_b']}, "
+                   f"{test['n_c']})")
+    click.echo(f"results: {out}")
+
+
+@main.group()
 def model() -> None:
     """Inspect trained VAE checkpoints."""
 

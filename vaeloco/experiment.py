@@ -88,7 +88,7 @@ def push_trial(force_n: float, swing_s: float | None = None, respond: bool = Fal
             peak_vy = max(peak_vy, abs(float(record.state.base_twist_base[1])))
             swings.append(record.gait.swing_s)
         if record.fell is not None:
-            fell = {"t_s": float(record.state.t), "reason": record.fell}
+            fell = {"t_s": float(record.state.t), "reason": record.fell, "before_push": not after}
             break
     onset = push_tick if onset_k is None else onset_k
     latency_ms = None if detect_k is None else 1e3 * (detect_k - onset) / RATE_HZ
@@ -122,6 +122,10 @@ def push_experiment(forces_n: list[float], trials: int = 3, planner: str = "vae"
                 row = push_trial(force, policy.swing_s, policy.respond, planner, robot,
                                  push_at, observe_s, model_path=model_path, seed=trial)
                 row.update(policy=policy.name, trial=trial)
+                if row["fell"] is not None and row["fell"]["before_push"]:
+                    raise RuntimeError(f"the robot fell before the push ({policy.name}, "
+                                       f"{planner} planner: {row['fell']['reason']}): it does "
+                                       "not walk at this swing")
                 rows.append(row)
                 bar.update(1)
     bar.close()
