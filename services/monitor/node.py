@@ -63,7 +63,10 @@ def run_monitor(runtime: ServiceRuntime, core: MonitorCore) -> None:
     def on_reset(_msg: Reset, _key: str) -> None:
         with lock:
             last_k[0] = -1  # a reset may restart the tick count
-        states.put(_RESET)
+        try:
+            states.put_nowait(_RESET)
+        except queue.Full:  # the history is dropped anyway at the gap this overrun makes
+            dropped[0] += 1
 
     elbo_pub = runtime.publisher(keys.elbo, express=True, drop=True)
     event_pub = runtime.publisher(keys.event, express=False)
