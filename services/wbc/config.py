@@ -69,6 +69,9 @@ class WbcConfig:
         unload_ticks: a stance foot whose planned lift-off is this many ticks ahead (or fewer) has
             its maximum normal force ramped down linearly towards the minimum, so it leaves the
             ground unloaded.
+        early_touchdown_min_air_s: a foot in planned swing that measures ground contact after at
+            least this long off the ground is held as stance until its plan has it in stance
+            (``contact_gate``); None turns the gate off.
         plan_timeout_s: a plan older than this (robot time) makes the WBC hold the stance.
         failure_hold_s: after a failed QP the last good solution is reused for this long, then
             the WBC goes to damping (latched until ``reset``).
@@ -85,6 +88,7 @@ class WbcConfig:
     torque_limit_nm: float | None = None
     torque_margin_nm: float = 1e-3
     unload_ticks: int = 20  # 50 ms at 400 Hz
+    early_touchdown_min_air_s: float | None = 0.05  # None: planned stance only (contact_gate)
     plan_timeout_s: float = 0.020
     failure_hold_s: float = 0.050
     eps_abs: float = 1e-7

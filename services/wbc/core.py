@@ -8,12 +8,14 @@ detect; it can send :meth:`WbcCore.damping_command` meanwhile.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from services.wbc.config import WbcConfig
+from services.wbc.contact_gate import TouchdownGate
 from services.wbc.hold import hold_plan
 from services.wbc.model import NUM_LEGS, PlanKinematics, WholeBodyModel
 from services.wbc.qp import NJ, QpResult, TaskTargets, WholeBodyQp
@@ -71,6 +73,9 @@ class WbcCore:
         self._hold: Plan | None = None
         self._last_good: WbcSolution | None = None
         self._last_forces_world = np.zeros((NUM_LEGS, 3))
+        air_s = self.config.early_touchdown_min_air_s
+        self.touchdown = (None if air_s is None else
+                          TouchdownGate(max(1, round(air_s * self.config.control_rate_hz))))
 
     # ------------------------------------------------------------------------------ control
     def step(self, state: RobotState, plan: Plan | None,
@@ -134,6 +139,8 @@ class WbcCore:
         self._hold = None
         self._last_good = None
         self._last_forces_world = np.zeros((NUM_LEGS, 3))
+        if self.touchdown is not None:
+            self.touchdown.reset()
 
     def set_torque_limit_nm(self, limit_nm: float) -> None:
         """Derate (or restore) the joint torque limit used by the QP [N*m]."""
@@ -149,7 +156,9 @@ class WbcCore:
         model.update(state.base_pos_world, state.base_quat_world, state.base_twist_base,
                      state.q, state.qd)
         ref = sample_plan(plan, state.k, cfg.control_rate_hz, self.plan_kinematics)
-        stance = ref.stance
+        stance = ref.stance if self.touchdown is None else self.touchdown.update(ref.stance,
+                                                                                  state.contact)
+        ref = dataclasses.replace(ref, stance=stance)
         swing_acc = {int(leg): swing_foot_acceleration_des(model, ref, int(leg), cfg.gains)
                      for leg in np.flatnonzero(~stance)}
         posture_pin = np.empty(NJ)
