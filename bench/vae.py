@@ -3,10 +3,13 @@ model, for the run-time numpy path (:class:`shared.vae_model.NumpyVae`) and torc
 training step at batch 256 (steps/s). One thread, as at run time (paper §IV-C: the VAE must infer
 in <= 1 ms; issue target: p99 <= 0.25 ms for the full model).
 
-The two backends are timed in alternating blocks on the same window (the checkpoint's nominal
-window, a real held-out state history), so a busy machine slows both alike; the load average
-before and after is saved with the numbers. ``--realtime`` times inference under SCHED_FIFO, the
-planner's scheduling class (needs CAP_SYS_NICE), so other processes cannot preempt it.
+Two inputs: the same window every call (the checkpoint's nominal window, a real held-out state
+history: the numpy path computes the encoder's first layer in full) and the planner's stream
+(a new 400 Hz row every call, the window sliding as the planner's does: the numpy path's sliding
+first layer). The two backends are timed in alternating blocks on the same inputs, so a busy
+machine slows both alike; the load average before and after is saved with the numbers.
+``--realtime`` times inference under SCHED_FIFO, the planner's scheduling class (needs
+CAP_SYS_NICE), so other processes at normal priority cannot preempt it.
 """
 
 from __future__ import annotations
@@ -40,18 +43,40 @@ def one_tick(model: VaeModel, window: np.ndarray, action: np.ndarray) -> float:
     return time.perf_counter() - start
 
 
-def inference_times(models: dict[str, VaeModel], window: np.ndarray, repeats: int,
+def inference_times(models: dict[str, VaeModel], windows: list[np.ndarray], repeats: int,
                     block: int = 250, warmup: int = 200) -> dict[str, dict[str, float]]:
-    """p50 / p99 per backend, the backends alternating every ``block`` calls."""
+    """p50 / p99 per backend, the backends alternating every ``block`` calls; each backend
+    walks the same ``windows`` in order (cycling), so a sliding sequence stays one stream."""
     action = np.array([0.3, 0.0, 0.1], dtype=np.float32)
     times: dict[str, list[float]] = {name: [] for name in models}
-    for model in models.values():
-        for _ in range(warmup):
-            one_tick(model, window, action)
+    position = dict.fromkeys(models, 0)
+
+    def run(name: str, calls: int) -> list[float]:
+        out = []
+        for _ in range(calls):
+            out.append(one_tick(models[name], windows[position[name] % len(windows)], action))
+            position[name] += 1
+        return out
+
+    for name in models:
+        run(name, warmup)
     while min(len(t) for t in times.values()) < repeats:
-        for name, model in models.items():
-            times[name] += [one_tick(model, window, action) for _ in range(block)]
+        for name in models:
+            times[name] += run(name, block)
     return {name: percentiles_ms(t[:repeats]) for name, t in times.items()}
+
+
+def planner_windows(model: VaeModel, ticks: int, seed: int = 0) -> list[np.ndarray]:
+    """The planner's encoder windows tick by tick: N rows every r ticks of a 400 Hz history (a
+    random walk around the nominal window's mean, standardised units), each a fresh array."""
+    cfg = model.config
+    span = cfg.stride * (cfg.n_states - 1) + 1
+    start = np.zeros(cfg.state_dim) if model.nominal_window is None else \
+        model.nominal_window.mean(axis=0)
+    history = (start + np.cumsum(np.random.default_rng(seed).normal(
+        size=(ticks + span, cfg.state_dim)) * 0.05, axis=0)).astype(np.float32)
+    return [np.array(history[k - span + 1:k + 1:cfg.stride]) for k in range(span - 1,
+                                                                          ticks + span)]
 
 
 def first_layer_times(model: VaeModel, window: np.ndarray, repeats: int) -> dict[str, float]:
@@ -135,7 +160,9 @@ def main() -> None:
         cfg = models["numpy"].config
         scheduling = set_scheduling("realtime") if args.realtime else "normal"
         try:
-            infer = inference_times(models, window, args.repeats)
+            infer = inference_times(models, [window], args.repeats)
+            stream = inference_times(models, planner_windows(models["numpy"], 4000),
+                                     args.repeats)
             first_layer = first_layer_times(models["numpy"], window, args.repeats)
         finally:
             if scheduling == "realtime":
@@ -145,12 +172,15 @@ def main() -> None:
                  "params": sum(p.numel() for p in models["numpy"].net.parameters()),
                  "scheduling": scheduling,
                  "infer_encode_decode_contacts": infer,
+                 "infer_planner_stream": stream,
                  "numpy_first_encoder_layer_only": first_layer,
                  "numpy_vs_torch_max_abs_diff": max_abs_diff(models, window),
                  "train_step_batch256": step, "train_steps_per_s": 1e3 / step["p50_ms"]}
         results[name] = entry
         line = ", ".join(f"{b} p50 {infer[b]['p50_ms']:.3f} / p99 {infer[b]['p99_ms']:.3f} ms"
-                         for b in BACKENDS)
+                         for b in BACKENDS) + "; planner stream " + ", ".join(
+            f"{b} p50 {stream[b]['p50_ms']:.3f} / p99 {stream[b]['p99_ms']:.3f} ms"
+            for b in BACKENDS)
         print(f"{name:22s} ({source}, {scheduling}): infer {line}; max |numpy - torch| "
               f"{entry['numpy_vs_torch_max_abs_diff']:.2g}; first encoder layer alone "
               f"({first_layer['weights_mb']:.1f} MB) p50 {first_layer['p50_ms']:.3f} ms; "

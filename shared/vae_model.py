@@ -113,14 +113,18 @@ class NumpyMlp:
         self.outputs = [np.empty(w.shape[0], dtype=np.float32) for w in self.weights]
         self.scratch = [np.empty(w.shape[0], dtype=np.float32) for w in self.weights[:-1]]
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        """x (in,) float32, C-contiguous -> the output buffer (out,) (overwritten next call)."""
+    def __call__(self, x: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:
+        """x (in,) float32, C-contiguous -> the output buffer (out,) (overwritten next call);
+        ``first``: the first layer's W x + b already computed (x is then not read)."""
         last = len(self.weights) - 1
         h = x
         for i, (w, b, out) in enumerate(zip(self.weights, self.biases, self.outputs,
                                             strict=True)):
-            np.dot(w, h, out=out)
-            out += b
+            if i == 0 and first is not None:
+                np.copyto(out, first)
+            else:
+                np.dot(w, h, out=out)
+                out += b
             if i < last:  # ELU(x) = x for x > 0, expm1(x) otherwise = max(x, expm1(min(x, 0)))
                 neg = self.scratch[i]  # (expm1(x) >= x everywhere, expm1(0) = 0)
                 np.minimum(out, 0.0, out=neg)
@@ -130,11 +134,134 @@ class NumpyMlp:
         return h
 
 
+class SlidingLayer:
+    """W x + b of a Linear layer whose input x is a window of N rows (oldest first) that slides
+    by one row per step, e.g. the encoder's first layer on the 200 Hz rows of one tick parity.
+
+    Exact arithmetic (float32 rounding aside): W x = sum over ages a of W_a r_(n-a), W_a the
+    (H, D) block of the row of age a. The G youngest ages are applied to the window as one
+    sgemv (``near``); every older block is applied to each row once: the G rows of a completed
+    group are multiplied by K = ceil((N - G) / G) more age blocks on each of the next G steps
+    (one (G, D) x (D, K H) sgemm), the products added to a ring of accumulators of the steps
+    that will need them, each before its step (age a of the group's first row is due at step
+    first + a, and is applied at step first + G + (a - G) // K). Per step that reads G + K of
+    the N blocks instead of all N (G = 16: 20 of 80, 1.2 of 4.9 MB for the full model). A stream
+    is exact only once every row of its window was pushed (after N steps); before,
+    :meth:`SlidingStream.step` computes the full W x.
+    """
+
+    def __init__(self, weight: np.ndarray, bias: np.ndarray, n_rows: int, row_dim: int,
+                 near: int = 16) -> None:
+        hidden = weight.shape[0]
+        self.n_rows, self.row_dim, self.hidden = n_rows, row_dim, hidden
+        self.near_ages = near = max(1, min(near, n_rows))
+        self.weight, self.bias = weight, bias
+        blocks = weight.reshape(hidden, n_rows, row_dim)  # position p = age n_rows - 1 - p
+        self.near = np.ascontiguousarray(blocks[:, n_rows - near:, :].reshape(hidden, -1))
+        far_ages = n_rows - near
+        self.per_step = -(-far_ages // near) if far_ages else 0  # K
+        self.chunks: list[tuple[int, np.ndarray]] = []  # (first age, (D, k H)) per step
+        for t in range(near):
+            first = near + t * self.per_step
+            ages = range(first, min(n_rows, first + self.per_step))
+            if len(ages):
+                self.chunks.append((first, np.ascontiguousarray(np.concatenate(
+                    [blocks[:, n_rows - 1 - a, :].T for a in ages], axis=1))))
+        self.ring = n_rows + 2 * near  # accumulator slots: step n -> n % ring
+        self.products = [np.empty((near, chunk.shape[1]), dtype=np.float32)
+                         for _, chunk in self.chunks]
+        self.out = np.empty(hidden, dtype=np.float32)
+
+    def new_stream(self, window: np.ndarray) -> SlidingStream:
+        return SlidingStream(self, window)
+
+
+class SlidingStream:
+    """One sliding window's state for :class:`SlidingLayer` (its accumulators, its groups)."""
+
+    def __init__(self, layer: SlidingLayer, window: np.ndarray) -> None:
+        self.layer = layer
+        self.last = np.array(window, dtype=np.float32)  # (N, D): the window of the last step
+        self.acc = np.zeros((layer.ring, layer.hidden), dtype=np.float32)
+        self.group = np.empty((layer.near_ages, layer.row_dim), dtype=np.float32)
+        self.spare = np.empty_like(self.group)
+        self.restart(window)
+
+    def restart(self, window: np.ndarray) -> None:
+        """Start over from ``window`` (its rows are never pushed: exact again after N steps)."""
+        np.copyto(self.last, window)
+        self.acc.fill(0.0)
+        self.steps = 0  # rows pushed since the stream started
+        self.pending: np.ndarray | None = None  # a completed group still being applied
+        self.pending_first_step = 0  # step of the pending group's first row
+        self.pending_chunk = 0
+
+    def follows(self, window: np.ndarray) -> bool:
+        """``window`` is this stream's last window slid by one row."""
+        return bool(window[0, 0] == self.last[1, 0]) and np.array_equal(window[:-1],
+                                                                         self.last[1:])
+
+    def repeats(self, window: np.ndarray) -> bool:
+        """``window`` is this stream's last window."""
+        return bool(window[0, 0] == self.last[0, 0]) and np.array_equal(window, self.last)
+
+    def _add(self, step: int, values: np.ndarray) -> None:
+        """acc[step + i] += values[i] on the ring."""
+        ring = self.layer.ring
+        start = step % ring
+        end = start + values.shape[0]
+        if end <= ring:
+            self.acc[start:end] += values
+        else:
+            split = ring - start
+            self.acc[start:] += values[:split]
+            self.acc[:end - ring] += values[split:]
+
+    def step(self, window: np.ndarray, flat: np.ndarray) -> np.ndarray:
+        """Push the window's newest row and return W x + b for ``window`` (N, D) float32,
+        ``flat`` the same window as a contiguous (N D,) array (the layer's output buffer)."""
+        layer = self.layer
+        self.steps += 1
+        n = self.steps  # this step's row is row n (row 0: the last row of the first window)
+        if self.pending is not None:  # the next K age blocks of the completed group
+            first_age, chunk = layer.chunks[self.pending_chunk]
+            product = layer.products[self.pending_chunk]
+            np.dot(self.pending, chunk, out=product)
+            by_age = product.reshape(layer.near_ages, -1, layer.hidden)  # (row, age, H)
+            for j in range(by_age.shape[1]):  # age first_age + j: steps of rows 0..G-1 in a row
+                self._add(self.pending_first_step + first_age + j, by_age[:, j])
+            self.pending_chunk += 1
+            if self.pending_chunk == len(layer.chunks):
+                self.pending = None
+        out = layer.out
+        slot = n % layer.ring
+        if n >= layer.n_rows:  # every row of the window went through the ring
+            np.dot(layer.near, flat[(layer.n_rows - layer.near_ages) * layer.row_dim:], out=out)
+            out += self.acc[slot]
+        else:
+            np.dot(layer.weight, flat, out=out)
+        out += layer.bias
+        self.acc[slot] = 0.0
+        index = (n - 1) % layer.near_ages  # groups of rows 1..G, G+1..2G, ...
+        self.group[index] = window[-1]
+        if index == layer.near_ages - 1 and layer.chunks:  # the last pending one is done
+            self.pending, self.group, self.spare = self.group, self.spare, self.group
+            self.pending_first_step, self.pending_chunk = n - index, 0
+        np.copyto(self.last, window)
+        return out
+
+
 class NumpyVae:
     """Batch-1 float32 forward passes of a :class:`VaeNet` (encoder, decoder, predictor) in numpy
-    with preallocated buffers; the results are fresh arrays."""
+    with preallocated buffers; the results are fresh arrays.
 
-    def __init__(self, net: VaeNet) -> None:
+    ``streaming``: a window that is an earlier window slid by one row (the planner's window at
+    tick k is the one of tick k - r slid by one 200 Hz row, one stream per tick parity r) goes
+    through :class:`SlidingLayer` for the encoder's first layer; any other window through the
+    full layer: a repeat of a stream's last window keeps the streams, anything else (a jump, a
+    reset) restarts the least recently used one."""
+
+    def __init__(self, net: VaeNet, streaming: bool = True) -> None:
         cfg = net.config
         self.latent = cfg.latent
         self.decoded_shape = (cfg.horizon, cfg.state_dim)
@@ -143,27 +270,50 @@ class NumpyVae:
         self.decoder = NumpyMlp(net.decoder)
         self.predictor = NumpyMlp(net.predictor)
         self._window = np.empty(cfg.n_states * cfg.state_dim, dtype=np.float32)
+        self._window_rows = self._window.reshape(cfg.n_states, cfg.state_dim)
         self._z_action = np.empty(cfg.latent + ACTION_DIM, dtype=np.float32)
         self._z = np.empty(cfg.latent, dtype=np.float32)
+        self.sliding = SlidingLayer(self.encoder.weights[0], self.encoder.biases[0],
+                                    cfg.n_states, cfg.state_dim) if streaming else None
+        self.max_streams = max(1, cfg.stride)
+        self.streams: list[SlidingStream] = []  # least recently used first
+
+    def _encode_window(self) -> tuple[np.ndarray, np.ndarray]:
+        """Encoder on the standardised window in ``self._window``."""
+        first = None
+        if self.sliding is not None:
+            rows = self._window_rows
+            stream = next((s for s in self.streams if s.follows(rows)), None)
+            if stream is not None:
+                first = stream.step(rows, self._window)
+            elif any(s.repeats(rows) for s in self.streams):
+                stream = None  # the same window again: computed in full, the streams kept
+            elif len(self.streams) < self.max_streams:
+                stream = self.sliding.new_stream(rows)
+            else:
+                stream = self.streams[0]
+                stream.restart(rows)
+            if stream is not None:
+                if stream in self.streams:
+                    self.streams.remove(stream)
+                self.streams.append(stream)
+        out = self.encoder(self._window, first)
+        return out[:self.latent].copy(), np.clip(out[self.latent:], LOGVAR_MIN, LOGVAR_MAX)
 
     def encode(self, window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Standardised window (N, dim) -> posterior mean, clamped log-variance (latent,)."""
         np.copyto(self._window, np.reshape(window, -1), casting="unsafe")
-        out = self.encoder(self._window)
-        mu = out[:self.latent].copy()
-        logvar = np.clip(out[self.latent:], LOGVAR_MIN, LOGVAR_MAX)
-        return mu, logvar
+        return self._encode_window()
 
     def encode_raw(self, window_raw: np.ndarray, mean: np.ndarray,
                    std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`encode` for a window in feature units: (float32(x) - mean) / std in float32,
         ``mean`` and ``std`` float32 (dim,)."""
-        window = self._window.reshape(-1, mean.shape[0])
+        window = self._window_rows
         np.copyto(window, window_raw, casting="unsafe")
         window -= mean
         window /= std
-        out = self.encoder(self._window)
-        return out[:self.latent].copy(), np.clip(out[self.latent:], LOGVAR_MIN, LOGVAR_MAX)
+        return self._encode_window()
 
     def decode(self, z: np.ndarray, action: np.ndarray) -> np.ndarray:
         """z (latent,), action (3,) -> standardised rows (horizon, dim)."""

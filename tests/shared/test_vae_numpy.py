@@ -12,7 +12,7 @@ import torch
 
 from shared.features import AnchorConfig, FeatureStats
 from shared.vae import VaeConfig, VaeNet
-from shared.vae_model import VaeModel, load_model
+from shared.vae_model import SlidingLayer, VaeModel, load_model
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
@@ -121,3 +121,60 @@ def test_unknown_backend_is_rejected() -> None:
         both_net = VaeNet(VaeConfig(latent=5, width=16, n_states=8))
         VaeModel(both_net, FeatureStats(np.zeros(60), np.ones(60)), AnchorConfig(), None, {},
                  backend="onnx")
+
+
+@pytest.mark.parametrize(("rows", "near"), [(20, 4), (20, 6), (20, 20), (80, 16), (7, 3)])
+def test_sliding_layer_is_the_full_layer_on_a_sliding_window(rows: int, near: int) -> None:
+    """Every step's W x + b equals the full product (float32 rounding), before the stream is
+    warm (computed in full) and after (near blocks + accumulated far blocks), over a long run."""
+    rng = np.random.default_rng(rows + near)
+    dim, hidden = 5, 32
+    weight = rng.normal(size=(hidden, rows * dim)).astype(np.float32)
+    bias = rng.normal(size=hidden).astype(np.float32)
+    layer = SlidingLayer(weight, bias, rows, dim, near=near)
+    stream_rows = rng.normal(size=(rows + 10 * rows, dim)).astype(np.float32)
+    stream = layer.new_stream(stream_rows[:rows])
+    for n in range(1, 10 * rows):
+        window = np.ascontiguousarray(stream_rows[n:n + rows])
+        assert stream.follows(window)
+        got = stream.step(window, window.reshape(-1)).copy()
+        want = weight.astype(np.float64) @ window.reshape(-1) + bias
+        assert np.abs(got - want).max() < 1e-4 * max(1.0, np.abs(want).max())
+        if n < rows:
+            np.testing.assert_array_equal(got, weight @ window.reshape(-1) + bias)
+
+
+def planner_windows(model: VaeModel, ticks: int, seed: int = 0) -> list[np.ndarray]:
+    """The planner's encoder windows, tick by tick: N rows every r ticks of a 400 Hz history
+    (a random walk around the nominal window's mean, standardised units), with a jump (as a
+    reset makes) a third of the way in and one window repeated."""
+    cfg = model.config
+    span = cfg.stride * (cfg.n_states - 1) + 1
+    rng = np.random.default_rng(seed)
+    history = model.nominal_window.mean(axis=0) + np.cumsum(
+        rng.normal(size=(ticks + span, cfg.state_dim)) * 0.05, axis=0)
+    history[span + ticks // 3:] += 0.5  # the rows change from here on: every stream restarts
+    windows = [history[k - span + 1:k + 1:cfg.stride] for k in range(span - 1, ticks + span)]
+    windows.insert(ticks // 2, windows[ticks // 2])
+    return windows
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_models_stream_like_the_planner_and_match_torch(name: str) -> None:
+    """Encoding the planner's sliding windows (one stream per tick parity) gives torch's
+    posterior at every tick, and most ticks go through the sliding first layer."""
+    path = MODELS / name / "model.pt"
+    if not path.exists():
+        pytest.skip(f"{path} missing")
+    fast, ref = load_model(path), load_model(path, backend="torch")
+    cfg = fast.config
+    worst, streamed = 0.0, 0
+    windows = planner_windows(fast, 700)
+    for window in windows:
+        raw = fast.unstandardise(window)
+        for got, want in zip(fast.encode_raw(raw), ref.encode_raw(raw), strict=True):
+            worst = max(worst, float(np.abs(got - want).max()))
+        streamed += fast.fast.streams[-1].steps >= cfg.n_states
+    assert worst < TOLERANCE
+    # warm-up (N steps per parity) at the start and after the jump
+    assert streamed >= len(windows) - 2 * cfg.stride * cfg.n_states - 5, streamed
