@@ -20,6 +20,12 @@ Each tick, from the measured state and the gait parameters in effect:
     joints      ``leg_ik``: inverse kinematics of the feet for the planned base pose (posture
                 reference for the WBC) and joint rates from the feet's velocities.
 
+The base motion is re-solved on a new segment, gait or twist, when the measured CoM leaves the
+solved motion, and at least every ``base_replan_ticks``; the ticks between evaluate the last
+solution (the footholds it chose are kept) and build the rows on it from the measured state. The
+schedule's clock is the state's tick ``k``, so skipped states (real time) neither stretch nor
+shorten it.
+
 The commanded twist (vx, vy, wz; base frame) is rate limited before use, so a new command starts
 a bounded acceleration the footholds can follow instead of a step; the first gait cycle is
 walked in place, which moves the feet from the standing to the walking footprint.

@@ -21,6 +21,9 @@ from shared.robots import get_robot
 from vaeloco.dataset import sample_command
 
 DT = 1 / 400
+# The 120 s lockstep walk (~100 s on a free core) runs in the first test that uses it: room for a
+# busy machine above the suite's default 300 s.
+pytestmark = pytest.mark.timeout(900)
 
 
 @dataclass
