@@ -9,9 +9,12 @@ Run-time inference (``VaeModel.encode`` / ``decode`` / ``contacts``, batch 1) go
 :class:`NumpyVae` by default: the torch module's weights extracted once into float32 numpy arrays,
 each layer a BLAS sgemv into a preallocated buffer, bias and ELU in place; the same float32
 arithmetic as torch eager (outputs equal to float32 rounding, checked by the tests) at a fraction
-of its per-op overhead (the planner and the monitor call it every 2.5 ms). ``backend="torch"``
-keeps torch eager. The numpy copy is taken when the model is built: call
-:meth:`VaeModel.refresh_weights` after changing ``net``'s parameters.
+of its per-op overhead (the planner and the monitor call it every 2.5 ms). When successive calls
+see the planner's sliding window, the encoder's first layer (two thirds of the weights) is
+computed incrementally (:class:`SlidingLayer`: a quarter of its weights read per call, same
+numbers). ``backend="torch"`` keeps torch eager. The numpy copy is taken when the model is
+built: call :meth:`VaeModel.refresh_weights` after changing ``net``'s parameters. A model's
+buffers and streams are its own: one :class:`VaeModel` per thread.
 """
 
 from __future__ import annotations
