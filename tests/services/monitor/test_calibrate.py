@@ -1,0 +1,41 @@
+"""``vaeloco calibrate`` on a copy of the shipped model (short walks; the shipped calibration is
+2 minutes): the file beside the checkpoint, one threshold per walking mode, what the monitor then
+loads. The expert walks (the VAE planner does not walk closed loop yet)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore, threshold_for
+from vaeloco.calibrate import calibrate
+
+
+@pytest.fixture(scope="module")
+def model_copy(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("model")
+    shutil.copy(DEFAULT_MODEL, folder / "model.pt")
+    return folder / "model.pt"
+
+
+def test_calibration_writes_one_threshold_per_walking_mode_and_the_monitor_uses_it(model_copy):
+    first = calibrate(minutes=0.05, planner="expert", model_path=model_copy, progress=False)
+    path = model_copy.parent / "monitor.json"
+    assert first["path"] == str(path) and path.exists()
+    stats = first["stats"]["elbo"]
+    assert first["samples"] >= 0.95 * (3.0 - 1.4) * 200  # armed after 0.4 + 1.0 s, 200 Hz
+    assert stats["min"] <= stats["p50"] <= stats["max"] < first["threshold"]
+    assert first["threshold"] == pytest.approx(1.2 * stats["max"], abs=0.1)
+    assert first["planner"] == "expert" and first["walking"]["gait"]["swing_s"] == 0.5
+    second = calibrate(minutes=0.05, planner="expert", model_path=model_copy, swing_s=0.25,
+                       progress=False)
+    data = json.loads(path.read_text())
+    assert [m["walking"]["gait"]["swing_s"] for m in data["modes"]] == [0.25, 0.5]
+    # A faster cadence than the training trot's is less likely under the model.
+    assert second["stats"]["elbo"]["p50"] > first["stats"]["elbo"]["p50"]
+    core = MonitorCore(MonitorConfig(model_path=model_copy), "anymal_b")
+    assert core.threshold_source == "monitor.json"
+    assert threshold_for(core.threshold_modes, 0.5) == first["threshold"]
+    assert threshold_for(core.threshold_modes, 0.3) == second["threshold"]
