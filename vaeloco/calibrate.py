@@ -88,6 +88,21 @@ def nominal_walk(loop: WalkLoop, seconds: float, seed: int, commands: str = "ran
             "recon": data[:, 3], "events": events, "fell": fell, "twists": twists}
 
 
+def _commit() -> str:
+    """The checked-out commit (with "+dirty" if the tree has changes), or "" outside git."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=False, cwd=Path(__file__).parent).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=False,
+                               cwd=Path(__file__).parent).stdout.strip()
+    except OSError:
+        return ""
+    return head + ("+dirty" if head and dirty else "")
+
+
 def threshold_from(max_elbo: float, margin: float) -> float:
     """(1 + margin) x the nominal maximum, rounded up to 0.1."""
     return math.ceil(10.0 * (1.0 + margin) * max_elbo) / 10.0
@@ -144,6 +159,7 @@ def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae
         "samples": int(walk["elbo"].size),
         "stats": {name: summary(walk[name]) for name in ("elbo", "kl", "recon")},
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "code_commit": _commit(),
     }
     if write:
         path = calibration_path(model_path)

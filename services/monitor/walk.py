@@ -9,7 +9,9 @@ tick); the sim steps to state k + 1. Every run is repeatable for a given seed.
 Planner modes: ``vae`` (the paper's VAE planner, the default of the issue) and ``expert`` (the
 model-based trot planner that made the VAE's training data). The VAE planner is still being made
 to walk closed loop; until it does, calibration, tests and experiments walk with ``expert``,
-which follows the operator's gait (swing, stance, twist) the same way, and say so.
+which follows the operator's gait (swing, stance, twist) the same way, and say so. The expert
+runs with the WBC configuration the training data were made with (:func:`dataset_wbc_config`), so
+its nominal walking is the model's training distribution.
 """
 
 from __future__ import annotations
@@ -31,6 +33,16 @@ from shared.messages import GaitParams, Push, RobotState
 PLANNER_MODES = ("vae", "expert")
 RATE_HZ = 400.0
 DT_S = 1.0 / RATE_HZ
+
+
+def dataset_wbc_config(robot: str) -> WbcConfig:
+    """The WBC as the VAE's training data were made with the expert: its softer swing PD, and
+    no touchdown gate (added to the WBC after the data; with it on, the expert's walking differs
+    enough that the shipped model's ELBO rises from ~9 to ~2000 on average, measured)."""
+    config = expert_wbc_config(robot)
+    if "early_touchdown_min_air_s" in {f.name for f in dataclasses.fields(config)}:
+        config = dataclasses.replace(config, early_touchdown_min_air_s=None)
+    return config
 
 
 def default_gait(planner: str, model_amplitude: float | None = None) -> GaitParams:
@@ -89,7 +101,7 @@ class WalkLoop:
             from shared.robots import get_robot
 
             self._planner = ExpertPlanner(ExpertPlannerConfig(), get_robot(config.robot))
-            self.wbc = WbcCore(expert_wbc_config(config.robot))
+            self.wbc = WbcCore(dataset_wbc_config(config.robot))
             amplitude = None
         else:
             from services.planner.vae_planner import VaePlanner, VaePlannerConfig
