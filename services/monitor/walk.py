@@ -107,8 +107,9 @@ class WalkLoop:
             from services.planner.vae_planner import VaePlanner, VaePlannerConfig
             from shared.robots import get_robot
 
+            # Its own model instance: the numpy encoder keeps per-stream state (sliding layer).
             self._planner = VaePlanner(VaePlannerConfig(monitor_config.model_path),
-                                       get_robot(config.robot), model=self.monitor.model)
+                                       get_robot(config.robot))
             self.wbc = WbcCore(WbcConfig(robot=config.robot))
             latent = self.monitor.model.latent
             amplitude = None if latent is None else latent.drive_amplitude
