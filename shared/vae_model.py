@@ -188,6 +188,7 @@ class SlidingStream:
         self.acc = np.zeros((layer.ring, layer.hidden), dtype=np.float32)
         self.group = np.empty((layer.near_ages, layer.row_dim), dtype=np.float32)
         self.spare = np.empty_like(self.group)
+        self._same = np.empty((layer.n_rows - 1, layer.row_dim), dtype=bool)
         self.restart(window)
 
     def restart(self, window: np.ndarray) -> None:
@@ -201,12 +202,14 @@ class SlidingStream:
 
     def follows(self, window: np.ndarray) -> bool:
         """``window`` is this stream's last window slid by one row."""
-        return bool(window[0, 0] == self.last[1, 0]) and np.array_equal(window[:-1],
-                                                                         self.last[1:])
+        return bool(window[0, 0] == self.last[1, 0]
+                    and np.equal(window[:-1], self.last[1:], out=self._same).all())
 
     def repeats(self, window: np.ndarray) -> bool:
         """``window`` is this stream's last window."""
-        return bool(window[0, 0] == self.last[0, 0]) and np.array_equal(window, self.last)
+        return bool(window[0, 0] == self.last[0, 0]
+                    and np.equal(window[1:], self.last[1:], out=self._same).all()
+                    and np.equal(window[0], self.last[0]).all())
 
     def _add(self, step: int, values: np.ndarray) -> None:
         """acc[step + i] += values[i] on the ring."""
