@@ -194,7 +194,7 @@ class SlidingStream:
     def restart(self, window: np.ndarray) -> None:
         """Start over from ``window`` (its rows are never pushed: exact again after N steps)."""
         np.copyto(self.last, window)
-        self.acc.fill(0.0)
+        self.fresh = True  # the accumulators are zeroed on the first step (restarts are cheap)
         self.steps = 0  # rows pushed since the stream started
         self.pending: np.ndarray | None = None  # a completed group still being applied
         self.pending_first_step = 0  # step of the pending group's first row
@@ -227,6 +227,9 @@ class SlidingStream:
         """Push the window's newest row and return W x + b for ``window`` (N, D) float32,
         ``flat`` the same window as a contiguous (N D,) array (the layer's output buffer)."""
         layer = self.layer
+        if self.fresh:
+            self.acc.fill(0.0)
+            self.fresh = False
         self.steps += 1
         n = self.steps  # this step's row is row n (row 0: the last row of the first window)
         if self.pending is not None:  # the next K age blocks of the completed group

@@ -178,3 +178,17 @@ def test_shipped_models_stream_like_the_planner_and_match_torch(name: str) -> No
     assert worst < TOLERANCE
     # warm-up (N steps per parity) at the start and after the jump
     assert streamed >= len(windows) - 2 * cfg.stride * cfg.n_states - 5, streamed
+
+
+def test_windows_that_do_not_slide_by_one_row_are_computed_in_full() -> None:
+    """A caller skipping ticks (the window jumps by several rows), alternating callers and
+    repeats: every result still equals torch's."""
+    torch.manual_seed(0)
+    cfg = VaeConfig(latent=6, width=32, n_states=12, stride=2)
+    fast, ref = both(VaeNet(cfg).eval())
+    rows = np.random.default_rng(3).normal(size=(400, cfg.state_dim))
+    starts = list(range(0, 60, 3)) + list(range(60, 120)) + [119, 119, 5] + list(range(120, 200))
+    for start in starts:
+        window = rows[start:start + cfg.n_states]
+        for got, want in zip(fast.encode(window), ref.encode(window), strict=True):
+            assert np.abs(got - want).max() < TOLERANCE
