@@ -1,0 +1,244 @@
+"""The expert trot over Zenoh in real time, measured from the MCAP the recorder wrote.
+
+Router, recorder, operator, WBC, expert planner and sim run as separate processes on loopback
+(what ``vaeloco up --planner expert`` starts, without the monitor), the sim the clock. The gait
+timing is set through the operator (``operator/gait/set``) before the sim starts; every
+``--resample`` seconds a new twist, drawn uniformly from the dataset's COMMAND_RANGES, is sent the
+same way. Everything reported comes from the recording: swing and full-stance durations from the
+contact flags (foot forces), foot apex clearance, base height and tilt, the twist tracking error
+from 1 s after each command (against the command sent and against the operator's rate-limited
+effective gait), states the planner skipped (plans per state), and the sim's deadline misses.
+If the robot falls (base below 0.3 m), the gait and tracking numbers cover the run up to 0.5 s
+before the fall, and the fall time is reported.
+
+    python -m bench.expert_realtime [--seconds 60] [--robot anymal_b] [--swing 0.5]
+        [--stance 0.075] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+from bench.common import save
+from services.planner import expert_metrics
+from services.recorder.log_tools import load_states, recover
+from shared.keys import Keys
+from shared.messages import GaitParams, decode
+from shared.robots import get_robot, rotation_matrix_from_quat_wxyz
+from shared.zenoh_settings import ZenohSettings
+from tests.helpers import loopback_system, wait_alive
+from vaeloco.dataset import sample_command
+
+DT_S = 1.0 / 400.0
+SETTLE_S = 1.0  # the issue's: tracking error from 1 s after each command
+RECORDER_DRAIN_S = 120.0  # a recorder behind on a busy machine gets this long to finish its file
+
+
+def _query_gait(session: zenoh.Session, key: str) -> GaitParams | None:
+    for reply in session.get(key, timeout=1.0):
+        if reply.ok is not None:
+            return decode(reply.ok.payload.to_bytes(), GaitParams)
+    return None
+
+
+def run_system(robot: str, seconds: float, swing_s: float, stance_s: float, seed: int,
+               resample_s: float, out_dir: Path) -> tuple[Path, list[tuple[int, list[float]]]]:
+    """Run the system; returns the MCAP path and the (wall time ns, twist) commands sent."""
+    keys = Keys(robot)
+    mcap_name = f"expert_realtime_{robot}.mcap"
+    rng = np.random.default_rng(seed)
+    sent: list[tuple[int, list[float]]] = []
+    first_state = threading.Event()
+    with loopback_system() as procs:
+        session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
+        started = {}
+        for service, args in (("recorder", ["--out", str(out_dir), "--file-name", mcap_name]),
+                              ("operator", []), ("wbc", []),
+                              ("planner", ["--planner-mode", "expert"])):
+            started[service] = procs.start("run", service, "--robot", robot, *args)
+            wait_alive(session, keys.alive(service))
+        gait_set = keys.gait_set
+        session.put(gait_set, json.dumps({"swing_s": swing_s, "stance_s": stance_s,
+                                          "amplitude": 1.0, "vx": 0.0, "vy": 0.0, "wz": 0.0}))
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:  # the operator ramps its effective gait
+            gait = _query_gait(session, keys.gait)
+            if gait and abs(gait.swing_s - swing_s) < 1e-9 and abs(
+                    gait.stance_s - stance_s) < 1e-9:
+                break
+            time.sleep(0.1)
+        else:
+            raise RuntimeError(f"the operator did not take swing {swing_s} / stance {stance_s}")
+        sub = session.declare_subscriber(keys.state, lambda _sample: first_state.set())
+        sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
+        if not first_state.wait(60.0):
+            raise RuntimeError("no state from the sim")
+        sub.undeclare()
+        start = time.monotonic()
+        for i in range(int(np.ceil(seconds / resample_s))):
+            twist = sample_command(rng)
+            session.put(gait_set, json.dumps({"vx": twist[0], "vy": twist[1], "wz": twist[2]}))
+            sent.append((time.time_ns(), twist.tolist()))
+            time.sleep(max(0.0, start + (i + 1) * resample_s - time.monotonic()))
+            if sim.poll() is not None:
+                break
+        sim.wait(timeout=seconds + 60)
+        for service in ("planner", "wbc", "operator", "recorder"):  # the recorder drains last
+            started[service].send_signal(signal.SIGTERM)
+            started[service].wait(timeout=RECORDER_DRAIN_S)
+        session.close()
+    path = out_dir / mcap_name
+    try:
+        with open(path, "rb") as stream:
+            make_reader(stream).get_summary()
+    except (McapError, EOFError, ValueError, OSError):  # damaged: keep the complete records
+        recovered = path.with_suffix(".recovered.mcap")
+        report = recover(path, recovered)
+        print(f"MCAP damaged ({report.reason}): {report.messages} messages recovered")
+        path = recovered
+    return path, sent
+
+
+def _log(path: Path, topics: list[str]) -> dict[str, list[tuple[int, dict]]]:
+    out: dict[str, list[tuple[int, dict]]] = {t: [] for t in topics}
+    with open(path, "rb") as stream:
+        for _, channel, message in make_reader(stream).iter_messages(topics=topics):
+            out[channel.topic].append((message.log_time, json.loads(message.data)))
+    return out
+
+
+def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
+            sent: list[tuple[int, list[float]]]) -> dict[str, Any]:
+    """Gait, tracking and timing numbers from the recording."""
+    keys = Keys(robot)
+    ep = load_states(mcap, keys.state)
+    log = _log(mcap, [keys.state, keys.gait, keys.plan, keys.stats("sim"),
+                      keys.stats("planner")])
+    state_log_ns = np.array([t for t, _ in log[keys.state]])
+    k = np.asarray(ep["k"], dtype=int)
+    t = np.asarray(ep["t"], dtype=float)
+
+    # Command sent (target) and the operator's effective gait at each state, by recorder time.
+    starts = np.searchsorted(state_log_ns, [ns for ns, _ in sent])
+    target = np.full((len(t), 3), np.nan)
+    for i, (a, (_, twist)) in enumerate(zip(starts, sent, strict=True)):
+        b = starts[i + 1] if i + 1 < len(starts) else len(t)
+        target[a:b] = twist
+    gait_ns = np.array([ns for ns, _ in log[keys.gait]])
+    gait_rows = np.array([[g["vx"], g["vy"], g["wz"]] for _, g in log[keys.gait]])
+    idx = np.searchsorted(gait_ns, state_log_ns, side="right") - 1
+    effective = np.where(idx[:, None] >= 0, gait_rows[np.maximum(idx, 0)], 0.0)
+    measured = ep["base_twist_base"][:, [0, 1, 5]]
+    plan_k = np.array([p["k"] for _, p in log[keys.plan] if "k" in p], dtype=int)
+    # Everything below is measured up to the first fall (base below 0.3 m), less 0.5 s.
+    height = ep["base_pos_world"][:, 2]
+    fell = bool((height < 0.3).any())
+    fall_index = int(np.argmax(height < 0.3)) if fell else len(t)
+    end = max(fall_index - round(0.5 / DT_S), 0) if fell else len(t)
+    lin_t, ang_t, lin_e, ang_e = [], [], [], []
+    for i, a in enumerate(starts):
+        b = min(starts[i + 1] if i + 1 < len(starts) else len(t), end)
+        window = np.arange(a, b)[t[a:b] >= t[a] + SETTLE_S] if b > a else np.arange(0)
+        if window.size < 10:
+            continue
+        err_t = (measured[window] - target[window]).mean(axis=0)
+        err_e = (measured[window] - effective[window]).mean(axis=0)
+        lin_t.append(float(np.hypot(*err_t[0:2])))
+        ang_t.append(float(abs(err_t[2])))
+        lin_e.append(float(np.hypot(*err_e[0:2])))
+        ang_e.append(float(abs(err_e[2])))
+
+    contact = ep["contact"][:end]
+    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    stances = expert_metrics.full_stance_durations_s(contact, DT_S)
+    feet = expert_metrics.feet_world(ep["base_pos_world"][:end], ep["base_quat_world"][:end],
+                                     ep["foot_pos_base"][:end])
+    apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
+                                            get_robot(robot).foot_radius_m, DT_S)
+    tilt = np.array([np.degrees(np.arccos(np.clip(rotation_matrix_from_quat_wxyz(q)[2, 2],
+                                                  -1.0, 1.0)))
+                     for q in ep["base_quat_world"]])
+    sim_stats = [s for _, s in log[keys.stats("sim")]]
+    planner_stats = [s for _, s in log[keys.stats("planner")]]
+
+    def summary(values: np.ndarray) -> dict[str, float]:
+        values = np.asarray(values, dtype=float)
+        if values.size == 0:
+            return {"n": 0}
+        return {"median": float(np.median(values)), "mean": float(values.mean()),
+                "p5": float(np.percentile(values, 5)), "p95": float(np.percentile(values, 95)),
+                "min": float(values.min()), "max": float(values.max()), "n": int(values.size)}
+
+    return {
+        "states": int(len(t)), "state_k_gaps": int((np.diff(k) != 1).sum()),
+        "sim_s": float(t[-1] - t[0]) if len(t) else 0.0,
+        "measured_until_s": float(t[end - 1] - t[0]) if end > 0 else 0.0,
+        "plan_coverage_until_fall": float(np.isin(k[:end], plan_k).mean()) if end else 0.0,
+        "commanded": {"swing_s": swing_s, "stance_s": stance_s},
+        "swing_s": summary(swings), "full_stance_s": summary(stances),
+        "apex_clearance_m": summary(apex),
+        "base_height_min_m": float(ep["base_pos_world"][:, 2].min()),
+        "base_tilt_max_deg": float(tilt.max()),
+        "fell": fell, "fell_at_s": float(t[fall_index] - t[0]) if fell else None,
+        "tracking_vs_sent": {"linear_mps": summary(lin_t), "yaw_radps": summary(ang_t)},
+        "tracking_vs_effective": {"linear_mps": summary(lin_e), "yaw_radps": summary(ang_e)},
+        "plans": int(plan_k.size), "states_without_plan": int(len(set(k) - set(plan_k))),
+        "sim_deadline_misses": int(sim_stats[-1]["deadline_misses"]) if sim_stats else -1,
+        "planner_loop_ms_last_heartbeat": ({key: planner_stats[-1][key] for key in (
+            "loop_p50_ms", "loop_p99_ms", "loop_max_ms")} if planner_stats else None),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--robot", default="anymal_b")
+    parser.add_argument("--swing", type=float, default=0.5, help="swing_s [s]")
+    parser.add_argument("--stance", type=float, default=0.075, help="stance_s [s]")
+    parser.add_argument("--resample", type=float, default=5.0, help="twist resampling [s]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--keep", type=Path, default=None, help="keep the MCAP in this folder")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.keep or Path(tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        mcap, sent = run_system(args.robot, args.seconds, args.swing, args.stance, args.seed,
+                                args.resample, out)
+        r = analyse(mcap, args.robot, args.swing, args.stance, sent)
+    sw, st, apex = r["swing_s"], r["full_stance_s"], r["apex_clearance_m"]
+    tv, te = r["tracking_vs_sent"], r["tracking_vs_effective"]
+    print(f"{args.robot}, expert over Zenoh, real time, {r['sim_s']:.1f} s, swing {args.swing} / "
+          f"stance {args.stance} s commanded")
+    print(f"  swing median {sw.get('median', float('nan')):.4f} s (n {sw['n']}), full stance "
+          f"median {st.get('median', float('nan')):.4f} s (n {st['n']}); apex "
+          f"{apex.get('min', float('nan')):.3f}..{apex.get('max', float('nan')):.3f} m")
+    print(f"  tracking (mean over {tv['linear_mps']['n']} commands, from 1 s after each): vs sent "
+          f"{tv['linear_mps'].get('mean', float('nan')):.3f} m/s, "
+          f"{tv['yaw_radps'].get('mean', float('nan')):.3f} rad/s; vs operator's effective "
+          f"{te['linear_mps'].get('mean', float('nan')):.3f} m/s, "
+          f"{te['yaw_radps'].get('mean', float('nan')):.3f} rad/s")
+    print(f"  base height min {r['base_height_min_m']:.3f} m, tilt max "
+          f"{r['base_tilt_max_deg']:.1f} deg, fell {r['fell']} (at {r['fell_at_s']} s; gait and "
+          f"tracking above measured over the first {r['measured_until_s']:.1f} s, plans for "
+          f"{100 * r['plan_coverage_until_fall']:.0f} % of its states); states without a plan "
+          f"{r['states_without_plan']} / {r['states']}; sim deadline misses "
+          f"{r['sim_deadline_misses']}")
+    name = f"expert_realtime_{args.robot}_swing{round(1e3 * args.swing)}ms"
+    save(name, r | {"robot": args.robot, "seconds": args.seconds, "seed": args.seed,
+                    "twists_sent": [twist for _, twist in sent]})
+
+
+if __name__ == "__main__":
+    main()
