@@ -184,11 +184,14 @@ def test_windows_that_do_not_slide_by_one_row_are_computed_in_full() -> None:
     """A caller skipping ticks (the window jumps by several rows), alternating callers and
     repeats: every result still equals torch's."""
     torch.manual_seed(0)
-    cfg = VaeConfig(latent=6, width=32, n_states=12, stride=2)
+    cfg = VaeConfig(latent=6, width=32, n_states=40, stride=2)  # 16 near, 24 far row blocks
     fast, ref = both(VaeNet(cfg).eval())
-    rows = np.random.default_rng(3).normal(size=(400, cfg.state_dim))
-    starts = list(range(0, 60, 3)) + list(range(60, 120)) + [119, 119, 5] + list(range(120, 200))
+    rows = np.random.default_rng(3).normal(size=(600, cfg.state_dim))
+    starts = list(range(0, 60, 3)) + list(range(60, 200)) + [199, 199, 5] + list(range(200, 300))
+    streamed = 0
     for start in starts:
+        streamed += bool(fast.fast.streams) and fast.fast.streams[-1].steps >= cfg.n_states
         window = rows[start:start + cfg.n_states]
         for got, want in zip(fast.encode(window), ref.encode(window), strict=True):
             assert np.abs(got - want).max() < TOLERANCE
+    assert streamed > 100  # the sliding stretches did go through the far blocks
