@@ -40,13 +40,18 @@ services:
 
   planner:
     <<: *vaeloco
-    command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "stand"]
+    command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "vae"]
 
   monitor:
     <<: *vaeloco
     command: ["vaeloco", "run", "monitor", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
 
+  scenario:  # the demo's timed gait requests; runs once (restarting would replay them)
+    <<: *vaeloco
+    restart: "no"
+    command: ["vaeloco", "run", "scenario", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--scenario", "square"]
+
   sim:
     <<: *vaeloco
-    depends_on: [router, recorder, wbc, planner]
+    depends_on: [router, recorder, wbc, planner, scenario]
     command: ["vaeloco", "run", "sim", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]

@@ -6,7 +6,7 @@ import re
 from dataclasses import dataclass
 
 PREFIX = "vaeloco"
-SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder")
+SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario")
 _CHUNK = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 
@@ -49,6 +49,10 @@ class Keys:
     @property
     def plan(self) -> str:
         return self.of("planner", "plan")
+
+    @property
+    def latent(self) -> str:
+        return self.of("planner", "latent")
 
     @property
     def command(self) -> str:

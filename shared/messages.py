@@ -190,6 +190,19 @@ class DisturbanceEvent(Message):
     elbo: float = _float()
 
 
+@dataclass(frozen=True, eq=False)
+class PlannerLatent(Message):
+    """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
+
+    SCHEMA: ClassVar[str] = "vaeloco.PlannerLatent"
+    k: int = _int()
+    seq: int = _int()
+    drive: float = _float()  # drive signal value A sin^3(phi) written into z[drive_dim]
+    z: np.ndarray = _array(ANY)  # the low-passed latent the plan was decoded from
+    drive_dim: int = _int()
+    trot_dim: int = _int(low=-1)  # -1: the model has no trot dim
+
+
 # A push of 500 N for 0.5 s (250 N·s) already throws a 30 kg robot across the floor.
 MAX_PUSH_FORCE_N = 500.0
 MAX_PUSH_DURATION_S = 2.0
@@ -245,7 +258,7 @@ class Error(Message):
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     RobotState, JointCommand, GaitParams, Plan, GaitOverride, Elbo, DisturbanceEvent, Push, Reset,
-    Stats, Error,
+    Stats, Error, PlannerLatent,
 )
 SCHEMAS: dict[str, type[Message]] = {cls.SCHEMA: cls for cls in MESSAGE_TYPES}
 _FIELD_SPECS: dict[type, dict[str, FieldSpec]] = {

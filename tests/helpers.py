@@ -62,7 +62,7 @@ def corrupt(cls: type[Message], obj: dict, how: str, rng: np.random.Generator) -
     elif how == "missing_field":
         del obj[fields[0]]
     elif how == "wrong_shape" and arrays:
-        obj[arrays[0]] = dict(obj[arrays[0]], shape=[7], data=b"\0" * 56)
+        obj[arrays[0]] = dict(obj[arrays[0]], shape=[7, 7], data=b"\0" * 392)
     elif how == "wrong_dtype" and arrays:
         obj[arrays[0]] = dict(obj[arrays[0]], dtype="<f4")
     elif how == "short_data" and arrays:

@@ -11,8 +11,9 @@ import click
 from shared.robots import ROBOT_NAMES
 from shared.runtime import configure_logging
 
-RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder")
-PLANNERS = ("stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
+RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario")
+PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
+SCENARIOS = ("square", "none")
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
 
@@ -28,25 +29,41 @@ def main(log_level: str) -> None:
 @main.command()
 @robot_option
 @click.option("--duration", type=float, default=None,
-              help="Seconds of robot time to run (default: until Ctrl-C).")
+              help="Seconds of robot time to run (default: the scenario's length; without a "
+                   "scenario until Ctrl-C).")
 @click.option("--record", "record_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Folder for the run's MCAP file.")
 @click.option("--port", type=int, default=7447, show_default=True,
               help="Router port on 127.0.0.1 (0: pick a free one).")
 @click.option("--lockstep", is_flag=True, help="Sim waits for each command (repeatable runs).")
-@click.option("--planner", type=click.Choice(PLANNERS), default="stand", show_default=True,
+@click.option("--planner", type=click.Choice(PLANNERS), default="vae", show_default=True,
               help="Plan source; 'none' runs neither planner nor WBC (freeze drives).")
+@click.option("--scenario", type=click.Choice(SCENARIOS), default=None,
+              help="Timed gait requests to the operator (default: 'square' with the VAE "
+                   "planner, 'none' otherwise).")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="VAE checkpoint (default: the shipped default model).")
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
-       planner: str, verbose: bool) -> None:
-    """Start a router and every service as its own process, run, stop, print the MCAP path."""
+       planner: str, scenario: str | None, model_path: Path | None, verbose: bool) -> None:
+    """Start a router and every service as its own process, run, stop, print the MCAP path.
+
+    The default is the demo: the VAE planner walks a square while the gait changes.
+    """
     from vaeloco.launcher import up as launch
 
     if duration is not None and duration <= 0:
         raise click.BadParameter("must be positive", param_hint="--duration")
+    if scenario is None:
+        scenario = "square" if planner == "vae" else "none"
+    if scenario != "none" and planner not in ("vae", "expert"):
+        raise click.BadParameter(f"a scenario needs a walking planner (vae or expert), "
+                                 f"not {planner!r}", param_hint="--scenario")
     try:
         launch(robot, duration, record_dir, port, lockstep=lockstep,
-               planner=None if planner == "none" else planner, verbose=verbose)
+               planner=None if planner == "none" else planner,
+               scenario=None if scenario == "none" else scenario, model_path=model_path,
+               verbose=verbose)
     except (RuntimeError, TimeoutError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -84,8 +101,13 @@ def router(listen: str) -> None:
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("runs"), show_default=True, help="recorder: output folder.")
 @click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
-@click.option("--planner-mode", type=click.Choice(["stand", "expert"]), default="stand",
+@click.option("--planner-mode", type=click.Choice(["stand", "expert", "vae"]), default="stand",
               show_default=True, help="planner: which plan source.")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="planner vae, scenario: VAE checkpoint (default: the shipped "
+                                 "default model).")
+@click.option("--scenario", "scenario_name", type=click.Choice(SCENARIOS), default="square",
+              show_default=True, help="scenario: which timed gait requests to send.")
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="planner stand: lateral sway amplitude, m.")
 @click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
@@ -111,8 +133,9 @@ def router(listen: str) -> None:
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
         seed: int, out_dir: Path, file_name: str | None, planner_mode: str, sway_lateral: float,
         sway_yaw: float, sway_hz: float, lift_leg: str | None, monitor_model: Path | None,
-        threshold: float | None, no_respond: bool, zenoh_mode: str | None,
-        connect: str | None, listen: str | None) -> None:
+        threshold: float | None, no_respond: bool, model_path: Path | None,
+        scenario_name: str, zenoh_mode: str | None, connect: str | None,
+        listen: str | None) -> None:
     """Run one service alone (what each compose container runs)."""
     import os
 
@@ -134,7 +157,13 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
 
         planner_main(robot, planner_mode, StandPlannerConfig(
             sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
-            lift_leg=lift_leg))
+            lift_leg=lift_leg), model_path=None if model_path is None else str(model_path))
+    elif service == "scenario":
+        from services.scenario.core import scenario_steps
+        from services.scenario.node import main as scenario_main
+        from vaeloco.launcher import scenario_amplitude
+
+        scenario_main(robot, scenario_steps(scenario_name, scenario_amplitude(model_path)))
     elif service == "wbc":
         from services.wbc.node import main as wbc_main
 

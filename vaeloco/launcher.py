@@ -1,10 +1,11 @@
 """``vaeloco up``: a Zenoh router on loopback and each service as its own OS process.
 
-Start order: router, recorder, operator, wbc, planner, monitor (with a planner), then the sim
-last, so that the recorder sees the very first state. Each service is awaited through its
-liveliness token before the next starts. The run ends when the sim has simulated ``--duration``
-seconds (or on Ctrl-C); then the services stop in reverse order with SIGTERM (SIGKILL only for
-one that ignores it), the recorder last so it keeps everything, and the MCAP path is printed.
+Start order: router, recorder, operator, wbc, planner, monitor (with a planner), scenario (if
+any), then the sim last, so that the recorder sees the very first state. Each service is
+awaited through its liveliness token before the next starts. The run ends when the sim has
+simulated ``--duration`` seconds (or on Ctrl-C); then the services stop in reverse order with
+SIGTERM (SIGKILL only for one that ignores it), the recorder last so it keeps everything, and
+the MCAP path is printed.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from shared.keys import Keys
 from shared.zenoh_settings import ZenohSettings
 
 STOP_TIMEOUT_S = 10.0
+RECORDER_STOP_TIMEOUT_S = 300.0  # it writes out its whole backlog first: nothing is lost
 
 
 def free_port() -> int:
@@ -68,8 +70,10 @@ class LaunchPlan:
     duration_s: float | None
     record_dir: Path | None
     lockstep: bool = False
-    planner: str | None = "stand"  # None: no planner, no WBC (the drives hold the freeze pose)
+    planner: str | None = "vae"  # None: no planner, no WBC (the drives hold the freeze pose)
     monitor: bool = True  # the ELBO monitor (with a planner only; the robot never needs it)
+    scenario: str | None = "square"  # timed gait requests (services.scenario); None: none
+    model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -82,13 +86,20 @@ class LaunchPlan:
         lockstep_args = ["--lockstep"] if self.lockstep else []
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            self.services.append(("planner", ["--planner-mode", self.planner]))
+            self.services.append(("planner", ["--planner-mode", self.planner,
+                                              *self._model_args()]))
             if self.monitor:
                 self.services.append(("monitor", []))
+        if self.scenario is not None:
+            self.services.append(("scenario", ["--scenario", self.scenario,
+                                               *self._model_args()]))
         sim_args = list(lockstep_args)
         if self.duration_s is not None:
             sim_args += ["--duration", f"{self.duration_s:g}"]
         self.services.append(("sim", sim_args))
+
+    def _model_args(self) -> list[str]:
+        return [] if self.model_path is None else ["--model", str(self.model_path)]
 
 
 class Launcher:
@@ -148,25 +159,46 @@ class Launcher:
                 if name in ("recorder", "router"):
                     time.sleep(0.3)  # let in-flight messages reach the recorder
                 proc.send_signal(signal.SIGTERM)
+                timeout_s = RECORDER_STOP_TIMEOUT_S if name == "recorder" else STOP_TIMEOUT_S
                 try:
-                    proc.wait(timeout=STOP_TIMEOUT_S)
+                    proc.wait(timeout=timeout_s)
                 except subprocess.TimeoutExpired:
-                    print(f"  {name} ignored SIGTERM for {STOP_TIMEOUT_S} s: killing", flush=True)
+                    print(f"  {name} ignored SIGTERM for {timeout_s:g} s: killing", flush=True)
                     proc.kill()
                     proc.wait()
         self.processes.clear()
 
 
+def scenario_amplitude(model_path: Path | None = None) -> float:
+    """The drive amplitude a scenario walks with: the one the VAE found in its training data."""
+    from services.planner.vae_planner import DEFAULT_MODEL
+    from shared.vae_model import load_model
+
+    latent = load_model(model_path or DEFAULT_MODEL).latent
+    if latent is None:
+        raise ValueError(f"{model_path or DEFAULT_MODEL}: checkpoint has no drive dimension")
+    return float(latent.drive_amplitude)
+
+
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
-       lockstep: bool = False, planner: str | None = "stand",
-       verbose: bool = False) -> Path | None:
-    """Run the whole system; returns the MCAP path when recording."""
+       lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
+       model_path: Path | None = None, verbose: bool = False) -> Path | None:
+    """Run the whole system; returns the MCAP path when recording.
+
+    Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
+    """
+    if duration_s is None and scenario is not None:
+        from services.scenario.core import duration_s as scenario_duration_s
+        from services.scenario.core import scenario_steps
+
+        duration_s = scenario_duration_s(scenario_steps(scenario, 1.0))
     if port == 0:
         port = free_port()
     elif not port_is_free(port):
         raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
                            "pass --port 0 to pick a free one")
-    plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner)
+    plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
+                      model_path=model_path)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     print(f"vaeloco up: {robot}, router on {launcher.endpoint}", flush=True)

@@ -1,6 +1,7 @@
 """Zenoh adapter of the planner: ``sim/state`` + ``operator/gait`` in, ``planner/plan`` out.
 
-One plan per state (states that pile up are skipped, newest first). Modes:
+One plan per state (states that pile up are skipped, newest first; the ``vae`` planner still
+observes every state, in the Zenoh thread, since its encoder window needs each one). Modes:
 ``stand`` holds, sways or lifts a foot (:mod:`services.planner.stand`); ``expert`` is the
 model-based trot planner (:mod:`services.planner.expert`) and ``vae`` plans in the learned latent
 space (:mod:`services.planner.vae_planner`); both follow the operator's effective gait parameters
@@ -13,11 +14,12 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.mailbox import Mailbox
-from shared.messages import GaitParams, Plan, RobotState, decode
+from shared.messages import GaitParams, Plan, PlannerLatent, RobotState, decode
 from shared.robots import get_robot
 from shared.runtime import ServiceRuntime
 
@@ -26,21 +28,31 @@ PLANNER_MODES = ("stand", "expert", "vae")
 PlanFunction = Callable[[RobotState, GaitParams], Plan]
 
 
-def make_plan_function(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
-                       model_path: str | None = None) -> PlanFunction:
+@dataclass
+class PlannerParts:
+    """What the node calls: ``plan`` per plan; ``observe`` (if any) with every state; ``latent``
+    (if any) after each plan, for ``planner/latent``."""
+
+    plan: PlanFunction
+    observe: Callable[[RobotState], None] | None = None
+    latent: Callable[[int], PlannerLatent | None] | None = None
+
+
+def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
+                 model_path: str | None = None) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
-        return lambda state, _gait: stand.plan(state)
+        return PlannerParts(lambda state, _gait: stand.plan(state))
     if mode == "expert":
         from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
 
-        expert = ExpertPlanner(ExpertPlannerConfig(), get_robot(robot))
-        return expert.plan
+        return PlannerParts(ExpertPlanner(ExpertPlannerConfig(), get_robot(robot)).plan)
     if mode == "vae":
         from services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
         config = VaePlannerConfig() if model_path is None else VaePlannerConfig(Path(model_path))
-        return VaePlanner(config, get_robot(robot)).plan
+        vae = VaePlanner(config, get_robot(robot))
+        return PlannerParts(vae.plan, vae.observe, vae.latent_message)
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
 
@@ -55,18 +67,26 @@ def _query_gait(runtime: ServiceRuntime) -> GaitParams | None:
     return None
 
 
-def run_planner(runtime: ServiceRuntime, plan_fn: PlanFunction, mode: str) -> None:
+def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None:
     keys = runtime.keys
     states: Mailbox[RobotState] = Mailbox()
     gait_lock = threading.Lock()
+    planner_lock = threading.Lock()  # observe (Zenoh thread) vs plan (loop thread)
     gait = [GaitParams()]
+
+    def on_state(state: RobotState, _key: str) -> None:
+        if parts.observe is not None:
+            with planner_lock:
+                parts.observe(state)
+        states.put(state)
 
     def on_gait(new: GaitParams, _key: str) -> None:
         with gait_lock:
             gait[0] = new
 
     plan_pub = runtime.publisher(keys.plan, express=True)
-    runtime.subscribe(keys.state, RobotState, lambda state, _key: states.put(state))
+    latent_pub = None if parts.latent is None else runtime.publisher(keys.latent, drop=True)
+    runtime.subscribe(keys.state, RobotState, on_state)
     runtime.subscribe(keys.gait, GaitParams, on_gait)
     initial = _query_gait(runtime)
     if initial is not None:
@@ -80,12 +100,17 @@ def run_planner(runtime: ServiceRuntime, plan_fn: PlanFunction, mode: str) -> No
         t0 = time.perf_counter()
         with gait_lock:
             current_gait = gait[0]
-        plan_pub.put(plan_fn(state, current_gait))
+        with planner_lock:
+            plan = parts.plan(state, current_gait)
+            latent = None if parts.latent is None else parts.latent(plan.seq)
+        plan_pub.put(plan)
+        if latent is not None:
+            latent_pub.put(latent)
         runtime.timer.record(time.perf_counter() - t0)
 
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
          model_path: str | None = None) -> None:
-    plan_fn = make_plan_function(mode, robot, stand_config, model_path)
+    parts = make_planner(mode, robot, stand_config, model_path)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
-        run_planner(runtime, plan_fn, mode)
+        run_planner(runtime, parts, mode)

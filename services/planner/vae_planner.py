@@ -31,7 +31,7 @@ from shared.features import (
     quat_from_roll_pitch_yaw,
     roll_pitch_yaw,
 )
-from shared.messages import GaitParams, Plan, RobotState
+from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
 from shared.robots import Robot, rotation_matrix_from_quat_wxyz
 from shared.vae_filter import LatentLowPass
 from shared.vae_model import VaeModel, load_model
@@ -55,7 +55,13 @@ class VaePlannerConfig:
 
 
 class VaePlanner:
-    """Plan source ``vae``: call :meth:`plan` once per tick with the latest state and gait."""
+    """Plan source ``vae``.
+
+    :meth:`observe` every state of the 400 Hz stream (the encoder window needs each one);
+    :meth:`plan` with the newest state whenever a plan is wanted. In lockstep every tick is
+    observed and planned; a real-time caller that cannot plan every tick still observes every
+    state, and the drive signal and the latent filter advance by the ticks between two plans.
+    """
 
     def __init__(self, config: VaePlannerConfig, robot: Robot,
                  model: VaeModel | None = None) -> None:
@@ -72,28 +78,53 @@ class VaePlanner:
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
-        self.last_z: np.ndarray | None = None  # filtered latent of the last tick (for logs)
+        self._observed_k = -1  # tick of the newest observed state
+        self._planned_k = -1  # tick of the last VAE plan
+        self.last_z: np.ndarray | None = None  # filtered latent of the last plan (for logs)
         self.last_drive = 0.0
         self._fit: HorizonFit | None = None
 
     def reset(self) -> None:
+        """Forget the history (after a sim reset): stand until the window is full again."""
         self.features.reset()
         self.drive.reset()
         self.filter.reset()
+        self._observed_k = -1
+        self._planned_k = -1
+
+    def latent_message(self, seq: int) -> PlannerLatent | None:
+        """The latent of the last VAE plan (None while standing up), for ``planner/latent``."""
+        if self.last_z is None or self._planned_k < 0:
+            return None
+        return PlannerLatent(k=self._planned_k, seq=seq, drive=float(self.last_drive),
+                             z=np.asarray(self.last_z, dtype=float),
+                             drive_dim=self.latent.drive_dim,
+                             trot_dim=-1 if self.latent.trot_dim is None else self.latent.trot_dim)
+
+    def observe(self, state: RobotState) -> None:
+        """Add a state to the encoder's 400 Hz buffer (a state already seen is ignored)."""
+        if state.k > self._observed_k:
+            self.features.push(state)
+            self._observed_k = state.k
 
     def plan(self, state: RobotState, gait: GaitParams) -> Plan:
-        self.features.push(state)
+        """The plan for tick ``state.k`` (observes ``state`` first)."""
+        self.observe(state)
         if not self.features.ready:
             return self.stand.plan(state)
+        ticks = 1 if self._planned_k < 0 else max(state.k - self._planned_k, 1)
+        self._planned_k = state.k
         mu, _ = self.model.encode_raw(self.features.window())
-        drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
+        for _ in range(ticks):
+            drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
         z = mu.astype(np.float64)
         z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive
-        z = self.filter.step(z)
-        self.last_z, self.last_drive = z, drive
+        for _ in range(ticks):
+            z_filtered = self.filter.step(z)
+        self.last_z, self.last_drive = z_filtered, drive
         action = np.array([gait.vx, gait.vy, gait.wz])
-        rows = self.model.decode_raw(z, action)  # (20, 60) feature units
-        contacts = self.model.contacts(z) > self.config.contact_threshold  # (3, 4)
+        rows = self.model.decode_raw(z_filtered, action)  # (20, 60) feature units
+        contacts = self.model.contacts(z_filtered) > self.config.contact_threshold  # (3, 4)
         return self._plan_from_rows(state, rows, contacts, gait)
 
     def _plan_from_rows(self, state: RobotState, rows: np.ndarray, contacts: np.ndarray,

@@ -1,0 +1,1 @@
+"""Scenario service: timed gait requests to the operator (the ``vaeloco up`` demo)."""

@@ -1,0 +1,91 @@
+"""Timed gait requests, keyed by robot time: the pure core of the scenario service.
+
+A scenario is a list of steps (robot time [s], partial GaitParams). :class:`ScenarioCore` is fed
+the robot time of each state and returns the steps whose time has come, each once and in order;
+the node sends them to the operator as ``operator/gait/set`` requests, so the operator's rate
+limits and validation apply to them as to any user's.
+
+``square`` (the default of ``vaeloco up``): stand up into the trot, then four sides of a square,
+each a straight walk at 0.3 m/s and a 90 degree turn on the spot at 0.4 rad/s, with the gait
+changing along the way (cadence, full-support time, step height), then the robot comes to stand.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+from shared.messages import GaitParams, decode_patch
+
+WALK_VX_MPS = 0.3
+TURN_WZ_RADPS = 0.4
+SIDE_S = 6.0  # straight walk per side
+TURN_S = (math.pi / 2) / TURN_WZ_RADPS  # 90 degrees
+
+
+@dataclass(frozen=True)
+class ScenarioStep:
+    t_s: float  # robot time at which the request is sent
+    request: dict[str, float]  # partial GaitParams
+
+
+def square(amplitude: float) -> list[ScenarioStep]:
+    """The demo: a square walk with gait changes; ``amplitude`` is the model's drive amplitude."""
+    # Per side: the swing and full-support time of its straight walk, and the step height as a
+    # fraction of the drive amplitude (paper §V-E, V-G: cadence, stance and swing height set
+    # online while walking).
+    sides = [(0.5, 0.075, 1.0), (0.45, 0.075, 1.0), (0.45, 0.05, 0.8), (0.5, 0.1, 1.0)]
+    steps = [ScenarioStep(1.0, {"swing_s": 0.5, "stance_s": 0.075, "amplitude": amplitude})]
+    t = 3.0
+    for swing_s, stance_s, height in sides:
+        steps.append(ScenarioStep(t, {"swing_s": swing_s, "stance_s": stance_s,
+                                      "amplitude": height * amplitude, "vx": WALK_VX_MPS,
+                                      "wz": 0.0}))
+        t += SIDE_S
+        steps.append(ScenarioStep(t, {"vx": 0.0, "wz": TURN_WZ_RADPS}))
+        t += TURN_S
+    steps.append(ScenarioStep(t, {"vx": 0.0, "wz": 0.0}))
+    steps.append(ScenarioStep(t + 2.0, {"amplitude": 0.0}))
+    return steps
+
+
+SCENARIOS = ("square", "none")
+
+
+def scenario_steps(name: str, amplitude: float) -> list[ScenarioStep]:
+    if name == "square":
+        return square(amplitude)
+    if name == "none":
+        return []
+    raise ValueError(f"unknown scenario {name!r}, valid: {', '.join(SCENARIOS)}")
+
+
+def duration_s(steps: list[ScenarioStep], settle_s: float = 3.0) -> float:
+    """How long the scenario runs: its last step plus ``settle_s``."""
+    return (steps[-1].t_s if steps else 0.0) + settle_s
+
+
+class ScenarioCore:
+    """Releases each step once the robot time reaches it."""
+
+    def __init__(self, steps: list[ScenarioStep]) -> None:
+        times = [s.t_s for s in steps]
+        if times != sorted(times):
+            raise ValueError("scenario steps must be in time order")
+        for step in steps:  # the operator's own validation: names, finiteness, ranges
+            decode_patch(json.dumps(step.request).encode(), GaitParams)
+        self.steps = list(steps)
+        self._next = 0
+
+    @property
+    def done(self) -> bool:
+        return self._next >= len(self.steps)
+
+    def due(self, t_s: float) -> list[ScenarioStep]:
+        """The steps whose time is <= ``t_s`` and that were not returned before."""
+        out = []
+        while self._next < len(self.steps) and self.steps[self._next].t_s <= t_s:
+            out.append(self.steps[self._next])
+            self._next += 1
+        return out
