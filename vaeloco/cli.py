@@ -430,6 +430,27 @@ def experiment_transfer(planner_mode: str, samples: int, swing_s: float | None,
     click.echo(f"results: {out}")
 
 
+@main.command()
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: the log's path without .mcap).")
+def report(path: Path, out_dir: Path | None) -> None:
+    """Plots of a run: gait diagram, swing / full-support durations, twist tracking, latent."""
+    from vaeloco.report import report as make_report
+
+    try:
+        out, summary = make_report(path, out_dir)
+    except (ValueError, KeyError, OSError) as exc:
+        raise click.ClickException(f"cannot report on {path}: {exc}") from None
+    for row in summary.get("by_commanded_swing", []):
+        measured = row["measured_swing_median_s"]
+        click.echo(f"swing_s {row['swing_s']:.4f}: measured median "
+                   f"{'-' if measured is None else f'{measured:.4f}'} s over {row['swings']} "
+                   f"swings")
+    click.echo(f"base height {summary['base_height_m']['min']:.3f}-"
+               f"{summary['base_height_m']['max']:.3f} m; plots and summary.json in {out}")
+
+
 @main.group()
 def model() -> None:
     """Inspect trained VAE checkpoints."""
