@@ -95,9 +95,10 @@ def _commit() -> str:
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True, check=False, cwd=Path(__file__).parent).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=False,
-                               cwd=Path(__file__).parent).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                capture_output=True, text=True, check=False,
+                                cwd=Path(__file__).parent).stdout.splitlines()
+        dirty = [line for line in status if not line.endswith("monitor.json")]  # our output
     except OSError:
         return ""
     return head + ("+dirty" if head and dirty else "")
