@@ -38,7 +38,10 @@ from shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-DEFAULT_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"
+# The planner's default: the paper's smallest model that transferred (§V-C), retrained with the
+# per-feature std floors of shared.features; the shipped l125 checkpoint predates those floors
+# and does not walk closed loop (its encoder leaves the data manifold on the first step).
+DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,129 @@
+"""The VAE planner in closed loop with the WBC and the MuJoCo sim, one process, lockstep.
+
+The shipped default checkpoint plans every tick from the encoded 400 Hz state stream and the
+drive signal; gait requests go through the operator core (rate limits) as over Zenoh. Every
+number is measured from the sim's RobotState stream (contact flags from the foot forces, the
+base twist and height), never from the planner.
+
+One continuous run (``walk``): the robot stands up into the trot at the dataset's cadence, walks
+forward at 0.3 m/s, turns on the spot at 0.4 rad/s, comes to stand at amplitude 0, and trots
+again at a faster cadence (swing 0.4 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from services.planner import expert_metrics
+from services.planner.vae_loop import VaeLoop
+from shared.episodes import Episode, EpisodeRecorder
+
+DT_S = 1 / 400
+# (robot time [s], request): the scenario of the run
+WALK_S = 2.0, 12.0  # vx = 0.3 m/s
+TURN_S = 12.0, 22.0  # wz = 0.4 rad/s
+STAND_S = 22.0, 27.0  # amplitude 0
+FAST_S = 27.0, 34.0  # swing 0.4 s
+END_S = FAST_S[1]
+SETTLE_S = 2.0  # after each change, before measuring
+
+
+@dataclass
+class Run:
+    episode: Episode
+    fell: str | None
+    amplitude: float
+
+    def window(self, span: tuple[float, float]) -> np.ndarray:
+        t = self.episode["t"]
+        return (t >= span[0] + SETTLE_S) & (t < span[1])
+
+
+@pytest.fixture(scope="module")
+def walk() -> Run:
+    loop = VaeLoop("anymal_b")
+    amplitude = loop.planner.latent.drive_amplitude
+    requests = {
+        0.0: dict(swing_s=0.5, stance_s=0.075, amplitude=amplitude),
+        WALK_S[0]: dict(vx=0.3),
+        TURN_S[0]: dict(vx=0.0, wz=0.4),
+        STAND_S[0]: dict(wz=0.0, amplitude=0.0),
+        FAST_S[0]: dict(swing_s=0.4, amplitude=amplitude),
+    }
+    ticks = {round(t / DT_S): request for t, request in requests.items()}
+    recorder = EpisodeRecorder()
+    fell = None
+    for k in range(round(END_S / DT_S)):
+        if k in ticks:
+            loop.request(**ticks[k])
+        state, _, _ = loop.step()
+        gait = loop.operator.gait
+        recorder.add(state, command_twist=np.array([gait.vx, gait.vy, gait.wz]),
+                     swing_cmd_s=np.array(gait.swing_s))
+        fell = loop.fall_reason()
+        if fell is not None:
+            break
+    return Run(recorder.episode(), fell, amplitude)
+
+
+def test_walks_the_whole_scenario_without_falling(walk: Run) -> None:
+    assert walk.fell is None, f"{walk.fell} at t = {walk.episode['t'][-1]:.2f} s"
+    assert walk.episode.ticks == round(END_S / DT_S)
+    assert walk.episode["base_pos_world"][:, 2].min() > 0.4
+
+
+def test_follows_the_twist_command(walk: Run) -> None:
+    ep = walk.episode
+    twist = ep["base_twist_base"]
+    forward = walk.window(WALK_S)
+    turn = walk.window(TURN_S)
+    vx, vy = twist[forward, 0].mean(), twist[forward, 1].mean()
+    wz = twist[turn, 5].mean()
+    travel_m = np.linalg.norm(ep["base_pos_world"][forward][-1, :2]
+                              - ep["base_pos_world"][forward][0, :2])
+    print(f"forward: vx {vx:.3f} vy {vy:.3f} m/s (command 0.3, 0), {travel_m:.2f} m; "
+          f"turn: wz {wz:.3f} rad/s (command 0.4), vx {twist[turn, 0].mean():.3f}")
+    assert np.hypot(vx - 0.3, vy) < 0.1
+    assert abs(wz - 0.4) < 0.15
+    assert abs(twist[turn, 0].mean()) < 0.1
+
+
+def test_trots_diagonal_pairs(walk: Run) -> None:
+    """LF moves with RH and RF with LH: each diagonal pair's feet are in the same contact
+    state most of the time, and the two pairs are never both in swing."""
+    contact = walk.episode["contact"][walk.window(WALK_S)] > 0.5
+    same_a = (contact[:, 0] == contact[:, 3]).mean()
+    same_b = (contact[:, 1] == contact[:, 2]).mean()
+    both_pairs_up = (~contact[:, 0] & ~contact[:, 3] & ~contact[:, 1] & ~contact[:, 2]).mean()
+    print(f"pair A agreement {same_a:.3f}, pair B {same_b:.3f}, flight {both_pairs_up:.3f}")
+    assert same_a > 0.85 and same_b > 0.85
+    assert both_pairs_up < 0.02
+
+
+def test_swing_durations_follow_the_cadence(walk: Run) -> None:
+    """Swing 0.5 s (the dataset's) and 0.4 s (faster than any swing in the data): the measured
+    swings are within 15 % of the command, and the faster command gives shorter swings."""
+    contact = walk.episode["contact"]
+    medians = {}
+    for span, swing_s in ((WALK_S, 0.5), (TURN_S, 0.5), (FAST_S, 0.4)):
+        swings = expert_metrics.swing_durations_s(contact[walk.window(span)], DT_S)
+        assert swings.size >= 8, (span, swings)
+        medians[span] = np.median(swings)
+        print(f"{span}: commanded {swing_s} s, measured median {medians[span]:.3f} s "
+              f"(n {swings.size})")
+        assert medians[span] == pytest.approx(swing_s, rel=0.15)
+    assert medians[FAST_S] < min(medians[WALK_S], medians[TURN_S]) - 0.03
+
+
+def test_amplitude_zero_comes_to_stand_and_walks_again(walk: Run) -> None:
+    ep = walk.episode
+    stand = walk.window(STAND_S)
+    all_down = (ep["contact"][stand] > 0.5).all(axis=1).mean()
+    print(f"amplitude 0: all four feet down {all_down:.3f} of the time, base height "
+          f"{ep['base_pos_world'][stand, 2].min():.3f}-{ep['base_pos_world'][stand, 2].max():.3f}")
+    assert all_down > 0.95
+    assert np.ptp(ep["base_pos_world"][stand, 2]) < 0.03
+    assert expert_metrics.swing_durations_s(ep["contact"][walk.window(FAST_S)], DT_S).size >= 8
