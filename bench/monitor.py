@@ -67,15 +67,17 @@ def bench_cost(model_names: list[str], ticks: int = 2000) -> dict:
     for name in model_names:
         core = MonitorCore(MonitorConfig(model_path=DEFAULT_MODEL.parents[1] / name / "model.pt",
                                          threshold=1e12))
-        sampled, other = [], []
+        inference, other = [], []
         for record in records:
             t0 = time.perf_counter()
-            result = core.step(record.state, record.gait)
+            core.step(record.state, record.gait)
             dt = time.perf_counter() - t0
-            if core.features.ready:
-                (sampled if result.sample is not None else other).append(dt)
-        out[name] = {"tick_with_sample": percentiles_ms(sampled),
-                     "tick_without_sample": percentiles_ms(other)}
+            features = core.features
+            if features.ready:  # an encode + decode happens every `every_ticks`
+                due = (features.count - features.capacity) % core.config.every_ticks == 0
+                (inference if due else other).append(dt)
+        out[name] = {"tick_with_encode_decode": percentiles_ms(inference),
+                     "tick_without": percentiles_ms(other)}
     return out
 
 
