@@ -47,9 +47,10 @@ compounds.
 Threshold: ``MonitorConfig.threshold`` if given, else the calibration stored beside the
 checkpoint (``monitor.json``, written by ``vaeloco calibrate``), else the paper's real-robot value
 11.0 (§V-H). A model trained on one trot (swing 0.5 s) finds other cadences less likely, so the
-nominal ELBO depends on the swing duration (measured with the expert walking: max ~30 at 0.5 s,
-~110 at 0.25 s): the file holds one threshold per calibrated walking mode and the monitor uses
-the one whose swing is nearest the nominal swing (the operator's, outside our own override).
+nominal ELBO depends on the swing duration (the expert walking 2 min with random twists: p50 6.5,
+max 77 at 0.5 s; p50 62, max 216 at 0.25 s): the file holds one threshold per calibrated walking
+mode and the monitor uses the one whose swing is nearest the nominal swing (the operator's,
+outside our own override).
 """
 
 from __future__ import annotations
