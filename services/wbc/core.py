@@ -75,7 +75,8 @@ class WbcCore:
         self._last_forces_world = np.zeros((NUM_LEGS, 3))
         air_s = self.config.early_touchdown_min_air_s
         self.touchdown = (None if air_s is None else
-                          TouchdownGate(max(1, round(air_s * self.config.control_rate_hz))))
+                          TouchdownGate(max(1, round(air_s * self.config.control_rate_hz)),
+                                        self.config.late_touchdown_height_m))
 
     # ------------------------------------------------------------------------------ control
     def step(self, state: RobotState, plan: Plan | None,
@@ -156,9 +157,9 @@ class WbcCore:
         model.update(state.base_pos_world, state.base_quat_world, state.base_twist_base,
                      state.q, state.qd)
         ref = sample_plan(plan, state.k, cfg.control_rate_hz, self.plan_kinematics)
-        stance = ref.stance if self.touchdown is None else self.touchdown.update(ref.stance,
-                                                                                  state.contact)
-        ref = dataclasses.replace(ref, stance=stance)
+        if self.touchdown is not None:
+            ref = self._gate_touchdowns(ref, state.contact)
+        stance = ref.stance
         swing_acc = {int(leg): swing_foot_acceleration_des(model, ref, int(leg), cfg.gains)
                      for leg in np.flatnonzero(~stance)}
         posture_pin = np.empty(NJ)
@@ -171,6 +172,23 @@ class WbcCore:
             force_ref_world=self._force_reference(stance),
             max_normal_force_n=self._max_normal_force(ref))
         return self.qp.solve(model, stance, targets), ref
+
+    def _gate_touchdowns(self, ref: TickReference, contact: np.ndarray) -> TickReference:
+        """The stance set after the touchdown gate; a late foot reaches down to the ground."""
+        feet_z = self.model.foot_pos_world[:, 2]
+        touching = contact > 0.5
+        ground_z = feet_z[touching].mean() if touching.any() else feet_z.min()
+        stance = self.touchdown.update(ref.stance, contact, feet_z - ground_z)
+        late = self.touchdown.late
+        if not late.any():
+            return dataclasses.replace(ref, stance=stance)
+        foot_pos, foot_vel = ref.foot_pos_world.copy(), ref.foot_vel_world.copy()
+        foot_acc = ref.foot_acc_world.copy()
+        foot_pos[late, 2] = ground_z
+        foot_vel[late, 2] = -self.config.late_touchdown_speed_mps
+        foot_acc[late, 2] = 0.0
+        return dataclasses.replace(ref, stance=stance, foot_pos_world=foot_pos,
+                                   foot_vel_world=foot_vel, foot_acc_world=foot_acc)
 
     def _force_reference(self, stance: np.ndarray) -> np.ndarray:
         """Equal share of the weight on each stance foot, vertical (regularisation target)."""

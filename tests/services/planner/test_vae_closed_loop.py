@@ -29,6 +29,7 @@ STAND_S = 22.0, 27.0  # amplitude 0
 FAST_S = 27.0, 34.0  # swing 0.4 s
 END_S = FAST_S[1]
 SETTLE_S = 2.0  # after each change, before measuring
+MID_SWING_TO_S = 0.25  # the paper: 4 -> 8 steps per second within one footstep (§V-E)
 
 
 @dataclass
@@ -127,3 +128,40 @@ def test_amplitude_zero_comes_to_stand_and_walks_again(walk: Run) -> None:
     assert all_down > 0.95
     assert np.ptp(ep["base_pos_world"][stand, 2]) < 0.03
     assert expert_metrics.swing_durations_s(ep["contact"][walk.window(FAST_S)], DT_S).size >= 8
+
+
+def _walk_until(loop: VaeLoop, seconds: float, recorder: EpisodeRecorder) -> None:
+    while loop.state.t < seconds - 1e-9:
+        state, _, _ = loop.step()
+        recorder.add(state)
+        assert loop.fall_reason() is None, loop.fall_reason()
+
+
+def test_a_shorter_swing_commanded_mid_swing_shortens_that_swing() -> None:
+    """The paper's within-one-footstep cadence change (§V-E): two runs, identical up to the
+    middle of an LF swing; in one the swing is commanded from 0.5 s to 0.4 s there. The swing in
+    progress ends earlier than in the unchanged run."""
+    baseline_loop = VaeLoop("anymal_b")
+    amplitude = baseline_loop.planner.latent.drive_amplitude
+    baseline_loop.request(swing_s=0.5, stance_s=0.075, amplitude=amplitude)
+    baseline = EpisodeRecorder()
+    _walk_until(baseline_loop, 9.0, baseline)
+    ep = baseline.episode()
+    swings = [(a, b) for leg, a, b in expert_metrics.swing_runs(ep["contact"])
+              if leg == 0 and ep["t"][a] > 5.0 and (b - a) * DT_S > 0.3]
+    start, end = swings[0]
+    change_t = ep["t"][start] + 0.2  # well inside the swing (~0.43 s long)
+
+    changed_loop = VaeLoop("anymal_b")
+    changed_loop.request(swing_s=0.5, stance_s=0.075, amplitude=amplitude)
+    changed = EpisodeRecorder()
+    _walk_until(changed_loop, change_t, changed)
+    changed_loop.request(swing_s=MID_SWING_TO_S)
+    _walk_until(changed_loop, ep["t"][end] + 0.2, changed)
+    contact = changed.episode()["contact"]
+    np.testing.assert_array_equal(contact[:start + 1], ep["contact"][:start + 1])  # same so far
+    landed = start + np.flatnonzero(contact[start:, 0] > 0.5)[0]
+    baseline_s, changed_s = (end - start) * DT_S, (landed - start) * DT_S
+    print(f"LF swing from t = {ep['t'][start]:.3f} s, change at +0.2 s: {baseline_s:.4f} s "
+          f"unchanged, {changed_s:.4f} s with swing_s 0.5 -> {MID_SWING_TO_S}")
+    assert changed_s < baseline_s - 0.015

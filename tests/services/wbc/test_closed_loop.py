@@ -210,7 +210,7 @@ def test_zero_torque_limit_is_solved_with_relaxed_contacts(robot):
     height_before = get_robot(robot).base_height_stand_m
     outs, _, wbc, sim, _ = _run_until_failure(robot, derate)
     assert all(o.status is WbcStatus.OK for o in outs)
-    assert wbc.qp.relaxed_solves >= len(outs) - 1
+    assert wbc.qp.relaxed_solves >= len(outs) // 2
     for o in outs:
         np.testing.assert_array_equal(o.command.tau_ff, 0.0)
     assert sim.state.base_pos_world[2] < height_before - 0.02

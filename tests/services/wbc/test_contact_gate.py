@@ -51,6 +51,20 @@ def test_late_touchdown_is_swing_until_the_foot_measures_contact():
     assert all(stance[16:])
 
 
+def test_a_late_foot_just_above_the_ground_stays_stance():
+    """Tracking lag leaves a foot a few mm up at its planned touchdown: still stance."""
+    gate = TouchdownGate(MIN_AIR, late_height_m=0.02)
+    plan = np.ones(4, dtype=bool)
+    contact = np.ones(4)
+    plan[0], contact[0] = False, 0.0
+    for _ in range(10):
+        gate.update(plan, contact, np.array([0.05, 0.0, 0.0, 0.0]))
+    plan[0] = True
+    assert gate.update(plan, contact, np.array([0.005, 0.0, 0.0, 0.0]))[0]
+    assert not gate.update(plan, contact, np.array([0.05, 0.0, 0.0, 0.0]))[0]
+    assert gate.late[0]
+
+
 def test_a_short_loss_of_contact_in_stance_keeps_the_stance():
     planned = [1] * 20
     touching = [1] * 5 + [0] * (MIN_AIR - 1) + [1] * (11 - MIN_AIR + 5)
