@@ -85,21 +85,26 @@ class RobotSpec:
     q_stand: tuple[float, ...]
 
 
-# HAA 0, HFE +0.4 front / -0.4 hind, KFE -0.8 front / +0.8 hind: knees point inwards (X shape).
-_Q_STAND_ANYMAL = (0.0, 0.4, -0.8) * 2 + (0.0, -0.4, 0.8) * 2
+# The standing posture is the walking footprint (ours): each foot under its HFE joint at the
+# standing width, at the height the legs at HFE 0.4 / KFE 0.8 rad would put it (so the standing
+# base height, and with it the expert's walking height, is unchanged). The expert walks on that
+# footprint, so a planner taking over from standing, the VAE above all, starts from the stance
+# it knows. Knees point inwards (X shape): HFE + front / - hind, KFE - front / + hind.
+_Q_STAND_ANYMAL_B = (0.0, 0.683, -0.885) * 2 + (0.0, -0.683, 0.885) * 2
+_Q_STAND_ANYMAL_C = (0.0, 0.606, -0.852) * 2 + (0.0, -0.606, 0.852) * 2
 
 ROBOT_SPECS: dict[str, RobotSpec] = {
     "anymal_b": RobotSpec(
         name="anymal_b",
         urdf_relpath="anymal_b_simple_description/robots/anymal.urdf",
         torque_limit_nm=40.0,
-        q_stand=_Q_STAND_ANYMAL,
+        q_stand=_Q_STAND_ANYMAL_B,
     ),
     "anymal_c": RobotSpec(
         name="anymal_c",
         urdf_relpath="anymal_c_simple_description/urdf/anymal.urdf",
         torque_limit_nm=80.0,
-        q_stand=_Q_STAND_ANYMAL,
+        q_stand=_Q_STAND_ANYMAL_C,
     ),
 }
 

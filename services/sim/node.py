@@ -99,18 +99,27 @@ class SimNode:
                 self.runtime.reject(self.runtime.keys.command, str(exc))
 
     def _wait_for_command(self, k: int) -> None:
-        """Lockstep: block until command k is in, or no controller is alive."""
-        reported = False
+        """Lockstep: block until command k is in, or no controller is alive.
+
+        Every ``lockstep_timeout_s`` without it, state k is published again: a state lost on
+        the way (a subscriber matched late at start-up, a congested link) would otherwise leave
+        sim and controller each waiting for the other.
+        """
+        resends = 0
         deadline = time.monotonic() + self.config.lockstep_timeout_s
         with self._lock:
             while self.runtime.running and self._controller_alive and (
                     self._command is None or self._command.k < k):
                 self._lock.wait(timeout=0.05)
-                if not reported and time.monotonic() > deadline:
-                    reported = True
-                    self.runtime.report_error(self.runtime.keys.command,
-                                              f"lockstep: no command for tick {k} after "
-                                              f"{self.config.lockstep_timeout_s} s; waiting")
+                if time.monotonic() > deadline:
+                    resends += 1
+                    deadline = time.monotonic() + self.config.lockstep_timeout_s
+                    self._state_pub.put(self.core.state)
+                    if resends == 1:
+                        self.runtime.report_error(
+                            self.runtime.keys.command,
+                            f"lockstep: no command for tick {k} after "
+                            f"{self.config.lockstep_timeout_s} s; state {k} sent again, waiting")
 
     def run(self) -> None:
         core, runtime = self.core, self.runtime
