@@ -44,7 +44,7 @@ services:
 
   monitor:
     <<: *vaeloco
-    command: ["vaeloco", "run", "monitor", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
+    command: ["vaeloco", "run", "monitor", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--no-respond"]
 
   scenario:  # the demo's timed gait requests; runs once (restarting would replay them)
     <<: *vaeloco

@@ -43,9 +43,13 @@ def main(log_level: str) -> None:
                    "planner, 'none' otherwise).")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="VAE checkpoint (default: the shipped default model).")
+@click.option("--monitor-respond", is_flag=True,
+              help="Let the monitor halve the swing for 1.5 s on a disturbance (default: "
+                   "detect only).")
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
-       planner: str, scenario: str | None, model_path: Path | None, verbose: bool) -> None:
+       planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
+       verbose: bool) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -63,7 +67,7 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
         launch(robot, duration, record_dir, port, lockstep=lockstep,
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
-               verbose=verbose)
+               monitor_respond=monitor_respond, verbose=verbose)
     except (RuntimeError, TimeoutError) as exc:
         raise click.ClickException(str(exc)) from None
 

@@ -72,6 +72,9 @@ class LaunchPlan:
     lockstep: bool = False
     planner: str | None = "vae"  # None: no planner, no WBC (the drives hold the freeze pose)
     monitor: bool = True  # the ELBO monitor (with a planner only; the robot never needs it)
+    # The monitor's reactive cadence (halve the swing for 1.5 s on a disturbance): off by
+    # default, detect only, since the shipped VAE walks swings of 0.4-0.5 s only.
+    monitor_respond: bool = False
     scenario: str | None = "square"  # timed gait requests (services.scenario); None: none
     model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default
     services: list[tuple[str, list[str]]] = field(default_factory=list)
@@ -89,7 +92,8 @@ class LaunchPlan:
             self.services.append(("planner", ["--planner-mode", self.planner,
                                               *self._model_args()]))
             if self.monitor:
-                self.services.append(("monitor", []))
+                self.services.append(("monitor", [] if self.monitor_respond else
+                                      ["--no-respond"]))
         if self.scenario is not None:
             self.services.append(("scenario", ["--scenario", self.scenario,
                                                *self._model_args()]))
@@ -182,7 +186,8 @@ def scenario_amplitude(model_path: Path | None = None) -> float:
 
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
-       model_path: Path | None = None, verbose: bool = False) -> Path | None:
+       model_path: Path | None = None, monitor_respond: bool = False,
+       verbose: bool = False) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -198,7 +203,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
         raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
                            "pass --port 0 to pick a free one")
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
-                      model_path=model_path)
+                      model_path=model_path, monitor_respond=monitor_respond)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     print(f"vaeloco up: {robot}, router on {launcher.endpoint}", flush=True)

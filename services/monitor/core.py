@@ -66,6 +66,7 @@ from typing import Any
 
 import numpy as np
 
+from services.planner.vae_planner import DEFAULT_MODEL  # the same VAE as the planner (§III-C)
 from shared.features import FeatureBuffer
 from shared.messages import DisturbanceEvent, Elbo, GaitOverride, GaitParams, RobotState
 from shared.robots import ROBOT_SPECS
@@ -74,8 +75,6 @@ from shared.vae_model import VaeModel, load_model
 log = logging.getLogger("vaeloco.monitor")
 
 RATE_HZ = 400.0  # f_c
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-DEFAULT_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"
 CALIBRATION_NAME = "monitor.json"  # beside the checkpoint
 CALIBRATION_FORMAT = "vaeloco.monitor/1"
 PAPER_THRESHOLD = 11.0  # §V-H: the ELBO threshold of the push experiments on the real robot
