@@ -339,7 +339,7 @@ def decode(model_path: Path, swing_s: float, stance_s: float, amplitude: float |
 @click.option("--planner", "planner_mode", type=click.Choice(["vae", "expert"]), default="vae",
               show_default=True, help="Which planner walks.")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              path_type=Path), default=Path("models/anymal_b_l6_w128/model.pt"),
               show_default=True)
 @click.option("--commands", type=click.Choice(["random", "none"]), default="random",
               show_default=True, help="Twist commands: the dataset's random ones, or none.")
@@ -413,7 +413,7 @@ def experiment_push(robot: str, planner_mode: str, forces: str, trials: int, obs
 @click.option("--swing", "swing_s", type=click.FloatRange(0.1, 0.6), default=None,
               help="Swing duration, s (default: the planner's nominal one).")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              path_type=Path), default=Path("models/anymal_b_l6_w128/model.pt"),
               show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("runs/experiment_transfer.json"), show_default=True)

@@ -49,13 +49,14 @@ def default_gait(planner: str, model_amplitude: float | None = None) -> GaitPara
     """The nominal walking gait of a planner mode.
 
     ``expert``: the dataset's trot (swing 0.5 s, stance 0.075 s; paper §IV-A; amplitude 1 only
-    marks it as walking). ``vae``: the paper's experiments' swing 0.25 s (§V-H) at the drive
-    amplitude the model found in its data.
+    marks it as walking). ``vae``: the same trot, the cadence the shipped VAE walks (it learnt
+    from that trot only and walks swings of 0.4-0.5 s closed loop; the paper's experiments used
+    0.25 s, §V-H), at the drive amplitude the model found in its data.
     """
     if planner == "expert":
         return GaitParams(swing_s=0.5, stance_s=0.075, amplitude=1.0)
     if planner == "vae":
-        return GaitParams(swing_s=0.25, stance_s=0.05,
+        return GaitParams(swing_s=0.5, stance_s=0.075,
                           amplitude=1.0 if model_amplitude is None else model_amplitude)
     raise ValueError(f"planner {planner!r} is not one of {PLANNER_MODES}")
 
