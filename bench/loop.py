@@ -1,18 +1,25 @@
 """The whole loop over Zenoh in real time with every service and the recorder running:
 deadline misses of the sim (command k not in by tick k+1) and state → command latency.
 
-    python -m bench.loop [--seconds 30] [--robot anymal_b] [--planner-mode stand]
+    python -m bench.loop [--seconds 30] [--robot anymal_b] [--planner-mode stand|expert|vae]
+        [--walk]
+
+With ``--planner-mode vae`` the monitor runs too (detect only, as ``vaeloco up``), so every
+service is in the loop; ``--walk`` sends the operator a trot at 0.3 m/s before the sim starts
+(the VAE at its drive amplitude) and reports the lowest base height, so a fall shows.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import threading
 import time
 from pathlib import Path
 
 import msgpack
+import numpy as np
 import zenoh
 
 from bench.common import percentiles_ms, save
@@ -23,8 +30,9 @@ from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
 
 
-def measure(robot: str, seconds: float, planner_mode: str) -> dict:
+def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False) -> dict:
     keys = Keys(robot)
+    heights: list[float] = []
     sent: dict[str, dict[int, int]] = {"state": {}, "plan": {}, "command": {}}
     stats: list[Stats] = []
     lock = threading.Lock()
@@ -32,9 +40,12 @@ def measure(robot: str, seconds: float, planner_mode: str) -> dict:
     def stamp(name: str):
         def on_sample(sample: zenoh.Sample) -> None:
             # Only the tick: a full validating decode here would load the machine under test.
-            k = msgpack.unpackb(sample.payload.to_bytes())["k"]
+            obj = msgpack.unpackb(sample.payload.to_bytes())
+            k = obj["k"]
             with lock:
                 sent[name][k] = send_time_ns(sample)
+                if name == "state" and k % 40 == 0:  # 10 Hz: the base height's raw float64
+                    heights.append(float(np.frombuffer(obj["base_pos_world"]["data"])[2]))
         return on_sample
 
     with loopback_system() as procs, tempfile.TemporaryDirectory() as runs:
@@ -44,10 +55,20 @@ def measure(robot: str, seconds: float, planner_mode: str) -> dict:
                 session.declare_subscriber(keys.command, stamp("command")),
                 session.declare_subscriber(keys.stats("sim"), lambda s: stats.append(
                     decode(s.payload.to_bytes(), Stats)))]
-        for service, args in (("recorder", ["--out", str(Path(runs))]), ("operator", []),
-                              ("wbc", []), ("planner", ["--planner-mode", planner_mode])):
+        services = [("recorder", ["--out", str(Path(runs))]), ("operator", []), ("wbc", []),
+                    ("planner", ["--planner-mode", planner_mode])]
+        if planner_mode == "vae":
+            services.append(("monitor", ["--no-respond"]))
+        for service, args in services:
             procs.start("run", service, "--robot", robot, *args)
             wait_alive(session, keys.alive(service))
+        if walk:
+            from vaeloco.launcher import scenario_amplitude
+
+            amplitude = scenario_amplitude() if planner_mode == "vae" else 1.0
+            session.put(keys.gait_set, json.dumps({"swing_s": 0.5, "stance_s": 0.075,
+                                                   "amplitude": amplitude, "vx": 0.3}))
+            time.sleep(0.5)
         sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
         sim.wait(timeout=seconds + 60)
         time.sleep(1.2)  # the sim's last heartbeat
@@ -63,24 +84,26 @@ def measure(robot: str, seconds: float, planner_mode: str) -> dict:
     return {"ticks": ticks, "deadline_misses": misses, "miss_percent": 100.0 * misses / ticks,
             "commands": len(sent["command"]), "state_to_command": percentiles_ms(state_to_command),
             "state_to_plan": percentiles_ms(state_to_plan),
-            "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None}
+            "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
+            "min_base_height_m": min(heights) if heights else None}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--robot", default="anymal_b")
-    parser.add_argument("--planner-mode", default="stand")
+    parser.add_argument("--planner-mode", default="stand", choices=("stand", "expert", "vae"))
+    parser.add_argument("--walk", action="store_true", help="trot at 0.3 m/s (not stand)")
     args = parser.parse_args()
-    r = measure(args.robot, args.seconds, args.planner_mode)
+    r = measure(args.robot, args.seconds, args.planner_mode, args.walk)
     s2c, s2p = r["state_to_command"], r["state_to_plan"]
     print(f"{args.robot}, planner {args.planner_mode}, {args.seconds:g} s real time: deadline "
           f"misses {r['deadline_misses']} / {r['ticks']} ({r['miss_percent']:.2f} %)")
     print(f"state → command p50 {s2c['p50_ms']:.3f} ms, p99 {s2c['p99_ms']:.3f} ms, "
           f"max {s2c['max_ms']:.1f} ms; state → plan p50 {s2p['p50_ms']:.3f} ms, "
-          f"p99 {s2p['p99_ms']:.3f} ms")
-    save(f"loop_{args.robot}_{args.planner_mode}", r | {"robot": args.robot,
-                                                         "planner_mode": args.planner_mode})
+          f"p99 {s2p['p99_ms']:.3f} ms; lowest base height {r['min_base_height_m']:.3f} m")
+    name = f"loop_{args.robot}_{args.planner_mode}{'_walk' if args.walk else ''}"
+    save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode, "walk": args.walk})
 
 
 if __name__ == "__main__":
