@@ -29,7 +29,7 @@ import numpy as np
 import zenoh
 
 from shared.keys import Keys
-from shared.messages import Error, Message, MessageError, Stats, decode, encode
+from shared.messages import Error, M, Message, MessageError, Stats, decode, encode
 from shared.zenoh_settings import ZenohSettings
 
 log = logging.getLogger("vaeloco")
@@ -173,6 +173,17 @@ class ServiceRuntime:
                 self.reject(key_str, f"internal error: {exc!r}")
 
         self._declared.append(self.session.declare_subscriber(key, on_sample))
+
+    def query(self, key: str, cls: type[M], timeout_s: float = 1.0) -> M | None:
+        """The first valid reply of a queryable (a latched value, e.g. the operator's gait), or
+        None if none answers within ``timeout_s``; an invalid reply is rejected on ``error``."""
+        for reply in self.session.get(key, timeout=timeout_s):
+            if reply.ok is not None:
+                try:
+                    return decode(reply.ok.payload.to_bytes(), cls)
+                except ValueError as exc:
+                    self.reject(key, str(exc))
+        return None
 
     def reject(self, key: str, reason: str) -> None:
         """Count a rejected message and explain it on the error key."""

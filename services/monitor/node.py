@@ -17,23 +17,12 @@ import threading
 import time
 
 from services.monitor.core import MonitorConfig, MonitorCore
-from shared.messages import GaitParams, Reset, RobotState, decode
+from shared.messages import GaitParams, Reset, RobotState
 from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.monitor")
 QUEUE_TICKS = 800  # 2 s of states; a monitor this far behind drops them and starts over
 _RESET = object()
-
-
-def _query_gait(runtime: ServiceRuntime) -> GaitParams | None:
-    """The operator's effective gait, if an operator answers within a second."""
-    for reply in runtime.session.get(runtime.keys.gait, timeout=1.0):
-        if reply.ok is not None:
-            try:
-                return decode(reply.ok.payload.to_bytes(), GaitParams)
-            except ValueError as exc:
-                runtime.reject(runtime.keys.gait, str(exc))
-    return None
 
 
 def run_monitor(runtime: ServiceRuntime, core: MonitorCore) -> None:
@@ -74,7 +63,7 @@ def run_monitor(runtime: ServiceRuntime, core: MonitorCore) -> None:
     runtime.subscribe(keys.state, RobotState, on_state)
     runtime.subscribe(keys.gait, GaitParams, on_gait)
     runtime.subscribe(keys.reset, Reset, on_reset)
-    initial = _query_gait(runtime)
+    initial = runtime.query(runtime.keys.gait, GaitParams)
     if initial is not None:
         on_gait(initial, keys.gait)
     runtime.mode = "respond" if core.config.respond else "detect"

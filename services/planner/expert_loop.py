@@ -61,7 +61,21 @@ class LoopTiming:
     sim_s: list[float] = field(default_factory=list)
 
 
-class ExpertLoop:
+class SimLoop:
+    """What every in-process closed loop shares: the sim, pushes, the fall check."""
+
+    sim: SimCore
+
+    def push(self, force_world: np.ndarray, duration_s: float) -> None:
+        """A constant force [N, world frame] on the base for ``duration_s``."""
+        self.sim.push(Push(force_world=np.asarray(force_world, dtype=float),
+                           duration_s=duration_s))
+
+    def fall_reason(self) -> str | None:
+        return fall_reason(self.sim)
+
+
+class ExpertLoop(SimLoop):
     """SimCore + ExpertPlanner + WbcCore for one robot, stepped together."""
 
     def __init__(self, robot: str, seed: int = 0,
@@ -94,10 +108,3 @@ class ExpertLoop:
             self.timing.sim_s.append(time.perf_counter() - t2)
         self.plan = plan
         return state, plan, self.state
-
-    def push(self, force_world: np.ndarray, duration_s: float) -> None:
-        self.sim.push(Push(force_world=np.asarray(force_world, dtype=float),
-                           duration_s=duration_s))
-
-    def fall_reason(self) -> str | None:
-        return fall_reason(self.sim)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from services.planner.stand import StandPlanner, StandPlannerConfig
 from shared.mailbox import Mailbox
-from shared.messages import GaitParams, Plan, PlannerLatent, RobotState, decode
+from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
 from shared.robots import get_robot
 from shared.runtime import ServiceRuntime
 
@@ -56,17 +56,6 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
 
-def _query_gait(runtime: ServiceRuntime) -> GaitParams | None:
-    """The operator's effective gait, if an operator answers within a second."""
-    for reply in runtime.session.get(runtime.keys.gait, timeout=1.0):
-        if reply.ok is not None:
-            try:
-                return decode(reply.ok.payload.to_bytes(), GaitParams)
-            except ValueError as exc:
-                runtime.reject(runtime.keys.gait, str(exc))
-    return None
-
-
 def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None:
     keys = runtime.keys
     states: Mailbox[RobotState] = Mailbox()
@@ -88,7 +77,7 @@ def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None
     latent_pub = None if parts.latent is None else runtime.publisher(keys.latent, drop=True)
     runtime.subscribe(keys.state, RobotState, on_state)
     runtime.subscribe(keys.gait, GaitParams, on_gait)
-    initial = _query_gait(runtime)
+    initial = runtime.query(runtime.keys.gait, GaitParams)
     if initial is not None:
         on_gait(initial, keys.gait)
     runtime.mode = mode

@@ -11,22 +11,20 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
 from services.operator.core import OperatorCore
-from services.planner.expert_loop import fall_reason
+from services.planner.expert_loop import SimLoop
 from services.planner.vae_planner import DEFAULT_MODEL, VaePlanner, VaePlannerConfig
 from services.sim.core import SimConfig, SimCore
 from services.wbc.config import WbcConfig
 from services.wbc.core import WbcCore, WbcOutput
-from shared.messages import GaitParams, Plan, Push, RobotState
+from shared.messages import GaitParams, Plan, RobotState
 from shared.robots import get_robot
 from shared.vae_model import VaeModel
 
 DT_S = 1.0 / 400.0  # one control tick
 
 
-class VaeLoop:
+class VaeLoop(SimLoop):
     """SimCore + VaePlanner + WbcCore for one robot, stepped together."""
 
     def __init__(self, robot: str, model_path: Path = DEFAULT_MODEL, seed: int = 0,
@@ -62,10 +60,3 @@ class VaeLoop:
         self.state, _ = self.sim.step()
         self.plan = plan
         return state, plan, self.state
-
-    def push(self, force_world: np.ndarray, duration_s: float) -> None:
-        self.sim.push(Push(force_world=np.asarray(force_world, dtype=float),
-                           duration_s=duration_s))
-
-    def fall_reason(self) -> str | None:
-        return fall_reason(self.sim)

@@ -99,6 +99,14 @@ def make_plan(robot_name: str, state: RobotState, p: dict) -> Plan:
         contact=np.tile(contact, (h, 1)))
 
 
+def standing_plan(robot_name: str, state: RobotState) -> Plan:
+    """Hold the state's pose on four feet for 5 rows."""
+    return make_plan(robot_name, state, dict(
+        horizon=5, stance=(0, 1, 2, 3), swing_reference="feet", base_offset=np.zeros(3),
+        rot_offset=np.zeros(3), twist=np.zeros(6), q_offset=np.zeros(12),
+        foot_offset=np.zeros(12), row_shift=0))
+
+
 def independent_dynamics(robot_name: str, state: RobotState, stance: np.ndarray):
     """M, h and the stacked stance-foot Jacobian (LOCAL_WORLD_ALIGNED), computed from scratch."""
     robot = get_robot(robot_name)
@@ -197,10 +205,7 @@ def test_non_finite_plan_never_yields_nan(robot_name):
              base_twist_base=np.zeros(6), q=stand.q, qd=np.zeros(12))
     core = WbcCore(WbcConfig(robot=robot_name))
     state = make_state(robot_name, s)
-    good = make_plan(robot_name, state, dict(
-        horizon=5, stance=(0, 1, 2, 3), swing_reference="feet", base_offset=np.zeros(3),
-        rot_offset=np.zeros(3), twist=np.zeros(6), q_offset=np.zeros(12),
-        foot_offset=np.zeros(12), row_shift=0))
+    good = standing_plan(robot_name, state)
     assert core.step(state, good).status is WbcStatus.OK
     bad_pos = good.base_pos_world.copy()
     bad_pos[:, 2] = np.nan
@@ -226,10 +231,7 @@ def test_infeasible_stance_falls_back_to_relaxed_contacts(robot_name):
              base_twist_base=np.zeros(6), q=stand.q, qd=qd)
     core = WbcCore(WbcConfig(robot=robot_name))
     state = make_state(robot_name, s)
-    plan = make_plan(robot_name, state, dict(
-        horizon=5, stance=(0, 1, 2, 3), swing_reference="feet", base_offset=np.zeros(3),
-        rot_offset=np.zeros(3), twist=np.zeros(6), q_offset=np.zeros(12),
-        foot_offset=np.zeros(12), row_shift=0))
+    plan = standing_plan(robot_name, state)
     out = core.step(state, plan)
     assert core.qp.relaxed_solves == 1, out.status
     assert out.status is WbcStatus.OK and out.solution is not None
