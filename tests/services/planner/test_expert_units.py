@@ -90,7 +90,7 @@ def test_leg_kinematics_matches_pinocchio_and_inverts(robot_name):
         numeric = (legs.forward(dq)[0] - feet) / eps
         assert np.allclose(numeric, jac[..., j], atol=1e-5)
     solved, _, error = legs.inverse(feet, np.tile(robot.q_stand, (len(q), 1)))
-    assert error < 1e-5  # the default tolerance, or a last step below 1e-4 rad
+    assert error < 5e-5  # the tolerance, or the error before a last step below 1e-4 rad (0.5 m leg)
     assert np.allclose(legs.forward(solved)[0], feet, atol=1e-5)  # the IK tolerance, m
     vel = rng.normal(0.0, 0.5, (len(q), 4, 3))
     rates = legs.joint_rates(jac, vel)
