@@ -1,18 +1,20 @@
 """Detection and response in closed loop (sim + expert + WBC + operator + monitor cores, one
 process, lockstep) with the threshold calibrated beside the shipped model (``monitor.json``).
 
-The expert walks: the VAE planner does not walk closed loop yet. The calibration was made with
-the expert at its nominal swing (0.5 s) and seed 0; these runs use other seeds. The 2-minute
+The expert walks, monitored with the paper's original model (``anymal_b_l125_w256``), whose
+calibration was made with the expert at its nominal swing (0.5 s) and seed 0; these runs use
+other seeds. (The planner's default model, l6, is calibrated on its own VAE walking.) The 2-minute
 nominal walk and the sweep for the smallest detected push are in ``bench/monitor.py``.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from services.monitor.core import (
-    DEFAULT_MODEL,
     MonitorConfig,
     load_calibration,
     threshold_for,
@@ -20,13 +22,14 @@ from services.monitor.core import (
 from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 from vaeloco.calibrate import nominal_walk
 
+MODEL = Path(__file__).resolve().parents[3] / "models" / "anymal_b_l125_w256" / "model.pt"
 PUSH_N = 150.0  # lateral, 0.1 s: the bench's smallest detected push is well below this
 PUSH_AT_TICK = 1200  # 3 s: walking, the monitor armed
 
 
 @pytest.fixture(scope="module")
 def calibration() -> dict:
-    data = load_calibration(DEFAULT_MODEL)
+    data = load_calibration(MODEL)
     if data is None:
         pytest.fail("no monitor.json beside the default model: run `vaeloco calibrate`")
     return data
@@ -35,14 +38,14 @@ def calibration() -> dict:
 def test_calibration_is_for_the_shipped_model_and_above_nominal(calibration):
     from services.monitor.core import file_sha256
 
-    assert calibration["model_sha256"] == file_sha256(DEFAULT_MODEL)
+    assert calibration["model_sha256"] == file_sha256(MODEL)
     for mode in calibration["modes"]:
         assert mode["threshold"] > mode["stats"]["elbo"]["max"]
         assert mode["walking"]["minutes"] >= 2.0
 
 
 def test_no_event_in_nominal_walking_with_other_seed(calibration):
-    loop = WalkLoop(WalkConfig(planner="expert", seed=3))
+    loop = WalkLoop(WalkConfig(planner="expert", seed=3, model_path=MODEL))
     walk = nominal_walk(loop, seconds=12.0, seed=3, commands="random", resample_s=4.0)
     assert walk["fell"] is None
     assert walk["elbo"].size > 0.9 * (12.0 - 1.4) * RATE_HZ / 2
@@ -53,7 +56,8 @@ def test_no_event_in_nominal_walking_with_other_seed(calibration):
 
 def test_a_push_is_detected_within_50_ms_and_the_operator_halves_the_swing_for_1_5_s(
         calibration):
-    loop = WalkLoop(WalkConfig(planner="expert", seed=1, monitor=MonitorConfig(respond=True)))
+    loop = WalkLoop(WalkConfig(planner="expert", seed=1, model_path=MODEL,
+                                monitor=MonitorConfig(respond=True)))
     nominal_swing_s = loop.gait0.swing_s
     threshold = threshold_for(loop.monitor.threshold_modes, nominal_swing_s)
     elbo_before, elbo_after, swing, events = [], [], [], []
