@@ -230,6 +230,11 @@ class FeatureBuffer:
         return self._count >= self.capacity
 
     @property
+    def anchor_pos_world(self) -> np.ndarray:
+        """Origin of the current control frame (the base position at the last anchor) [m]."""
+        return self._anchor_pos_world.copy()
+
+    @property
     def due(self) -> bool:
         return self.ready and (self._count - self.capacity) % self.stride == 0
 

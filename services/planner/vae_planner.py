@@ -6,13 +6,16 @@ gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`)
 trajectory with a 2nd-order Butterworth at 10 Hz (§IV-C); decode z ⊕ (vx, vy, wz) into the current
 and the next 19 states; turn them into the references the WBC tracks:
 
+* the decoded horizon first smoothed by a cubic least-squares fit (:class:`HorizonFit`), so that
+  differentiating it does not amplify the decoder's row-to-row error;
 * joint angles q from the decoder (the WBC tracks the swing feet through their forward kinematics:
-  ``swing_reference = "joints"``), joint rates by differentiating them;
+  ``swing_reference = "joints"``), joint rates from the fit;
 * the base twist from the decoder, integrated from the measured base pose for position and yaw;
   base height, roll and pitch from the decoded pose relative to the control frame (dc);
 * the contact schedule from the performance predictor (3 ticks, then held over the horizon).
 
-Until the buffer holds a full window (0.4 s) the robot stands on a stand plan. The expert is never
+The drive signal is the checkpoint's calibrated one (``LatentInfo.drive_calibration``). Until the
+buffer holds a full window (0.4 s) the robot stands on a stand plan. The expert is never
 consulted in this mode.
 """
 
@@ -149,7 +152,7 @@ class VaePlanner:
                                  sin_y * twist_base[:, 0] + cos_y * twist_base[:, 1]], axis=1)
         pos_xy = state.base_pos_world[:2] + np.concatenate(
             [np.zeros((1, 2)), np.cumsum(vel_world_xy[:-1], axis=0) * dt])
-        height = self.features._anchor_pos_world[2] + dc[:, 2]  # the control frame's origin
+        height = self.features.anchor_pos_world[2] + dc[:, 2]  # the control frame's origin
         base_pos = np.column_stack([pos_xy, height])
         base_quat = quat_from_roll_pitch_yaw(dc[:, 3], dc[:, 4], yaw)
         # Feet (for logs and plots; the WBC uses the forward kinematics of q).
