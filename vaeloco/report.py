@@ -105,10 +105,7 @@ def _phases(contact: np.ndarray) -> tuple[list[tuple[float, float]], list[tuple[
     """(start index, duration s) of each measured swing and each full-support phase."""
     swings = [(a, (b - a) * DT_S) for _, a, b in expert_metrics.swing_runs(contact)
               if (b - a) * DT_S >= 0.05]
-    padded = np.concatenate([[False], (contact > 0.5).all(axis=1), [False]])
-    edges = np.flatnonzero(np.diff(padded.astype(int)))
-    full = [(a, (b - a) * DT_S) for a, b in zip(edges[0::2], edges[1::2], strict=True)
-            if a > 0 and b < len(contact)]
+    full = [(a, (b - a) * DT_S) for a, b in expert_metrics.full_stance_runs(contact)]
     return sorted(swings), full
 
 

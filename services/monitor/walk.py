@@ -39,10 +39,7 @@ def dataset_wbc_config(robot: str) -> WbcConfig:
     """The WBC as the VAE's training data were made with the expert: its softer swing PD, and
     no touchdown gate (added to the WBC after the data; with it on, the expert's walking differs
     enough that the shipped model's ELBO rises from ~9 to ~2000 on average, measured)."""
-    config = expert_wbc_config(robot)
-    if "early_touchdown_min_air_s" in {f.name for f in dataclasses.fields(config)}:
-        config = dataclasses.replace(config, early_touchdown_min_air_s=None)
-    return config
+    return dataclasses.replace(expert_wbc_config(robot), touchdown_min_air_s=None)
 
 
 def default_gait(planner: str, model_amplitude: float | None = None) -> GaitParams:

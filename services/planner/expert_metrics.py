@@ -34,10 +34,14 @@ def swing_durations_s(contact: np.ndarray, dt_s: float,
     return durations[durations >= min_duration_s] if durations.size else durations
 
 
+def full_stance_runs(contact: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) index ranges of the complete four-foot stances between swings."""
+    return _runs((contact > 0.5).all(axis=1))
+
+
 def full_stance_durations_s(contact: np.ndarray, dt_s: float) -> np.ndarray:
     """Durations [s] of the complete four-foot stances between swings."""
-    runs = _runs((contact > 0.5).all(axis=1))
-    return np.array([(b - a) * dt_s for a, b in runs])
+    return np.array([(b - a) * dt_s for a, b in full_stance_runs(contact)])
 
 
 def feet_world(base_pos_world: np.ndarray, base_quat_world: np.ndarray,

@@ -40,6 +40,7 @@ from shared.vae_filter import LatentLowPass
 from shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
+MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 # The planner's default: the paper's smallest model that transferred (§V-C), retrained with the
 # per-feature std floors of shared.features; the shipped l125 checkpoint predates those floors
@@ -118,7 +119,10 @@ class VaePlanner:
         self.observe(state)
         if not self.features.ready:
             return self.stand.plan(state)
-        ticks = 1 if self._planned_k < 0 else max(state.k - self._planned_k, 1)
+        # Ticks since the last plan (1 in lockstep); a gap longer than MAX_CATCH_UP_TICKS (the
+        # stream was lost) is not replayed tick by tick in the control loop.
+        ticks = 1 if self._planned_k < 0 else min(max(state.k - self._planned_k, 1),
+                                                  MAX_CATCH_UP_TICKS)
         self._planned_k = state.k
         mu, _ = self.model.encode_raw(self.features.window())
         for _ in range(ticks):
@@ -140,7 +144,7 @@ class VaePlanner:
         fit = self._horizon_fit(horizon)
         rows = fit.smooth(rows)
         q = rows[:, FEATURE_SLICES["q"]]
-        qd = fit.rate(rows[:, FEATURE_SLICES["q"]])
+        qd = fit.rate(q)
         twist_base = rows[:, FEATURE_SLICES["cdot"]]
         dc = rows[:, FEATURE_SLICES["dc"]]
         # Base pose: yaw and x, y integrated from the measured pose with the decoded twist;

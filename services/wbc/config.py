@@ -69,9 +69,9 @@ class WbcConfig:
         unload_ticks: a stance foot whose planned lift-off is this many ticks ahead (or fewer) has
             its maximum normal force ramped down linearly towards the minimum, so it leaves the
             ground unloaded.
-        early_touchdown_min_air_s: a foot in planned swing that measures ground contact after at
-            least this long off the ground is held as stance until its plan has it in stance
-            (``contact_gate``); None turns the gate off.
+        touchdown_min_air_s: the touchdown gate (``contact_gate``): a foot in planned swing that
+            measures ground contact after at least this long off the ground is held as stance
+            until its plan has it in stance; None turns the gate off.
         late_touchdown_height_m: a foot in planned stance, off the ground that long and more
             than this above the feet on the ground, is swing until it lands, reaching down at
             ``late_touchdown_speed_mps``.
@@ -91,7 +91,7 @@ class WbcConfig:
     torque_limit_nm: float | None = None
     torque_margin_nm: float = 1e-3
     unload_ticks: int = 20  # 50 ms at 400 Hz
-    early_touchdown_min_air_s: float | None = 0.05  # None: planned stance only (contact_gate)
+    touchdown_min_air_s: float | None = 0.05  # None: planned stance only (contact_gate)
     late_touchdown_height_m: float = 0.005  # planned stance this far up is swing (contact_gate)
     late_touchdown_speed_mps: float = 0.5  # how fast such a foot reaches down to the ground
     plan_timeout_s: float = 0.020

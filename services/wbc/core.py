@@ -73,7 +73,7 @@ class WbcCore:
         self._hold: Plan | None = None
         self._last_good: WbcSolution | None = None
         self._last_forces_world = np.zeros((NUM_LEGS, 3))
-        air_s = self.config.early_touchdown_min_air_s
+        air_s = self.config.touchdown_min_air_s
         self.touchdown = (None if air_s is None else
                           TouchdownGate(max(1, round(air_s * self.config.control_rate_hz)),
                                         self.config.late_touchdown_height_m))
