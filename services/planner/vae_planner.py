@@ -2,7 +2,8 @@
 
 Each tick: push the measured state into the 400 Hz feature buffer; encode the window X_k (N = 80
 states at 200 Hz) to the posterior mean z_k; overwrite z_k[d] with the drive signal of the current
-gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`); low-pass the latent
+gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`), and the dims in
+quadrature with it with the same phase (:mod:`shared.latent_phase`, ours); low-pass the latent
 trajectory with a 2nd-order Butterworth at 10 Hz (§IV-C); decode z ⊕ (vx, vy, wz) into the current
 and the next 19 states; turn them into the references the WBC tracks:
 
@@ -34,6 +35,7 @@ from shared.features import (
     quat_from_roll_pitch_yaw,
     roll_pitch_yaw,
 )
+from shared.latent_phase import LatentPhase
 from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
 from shared.robots import Robot, rotation_matrix_from_quat_wxyz
 from shared.vae_filter import LatentLowPass
@@ -59,6 +61,10 @@ class VaePlannerConfig:
     # Polynomial degree of the fit that smooths each decoded horizon before differentiating it
     # (ours: see HorizonFit); 3 = cubic over the 20 rows.
     horizon_fit_degree: int = 3
+    # Also write the latent dims in quadrature with the drive from the drive's phase
+    # (shared.latent_phase; ours): False = z[d] alone, as the paper does (§III-B), which holds
+    # the shipped models near the dataset's cadence.
+    drive_phase_dims: bool = True
 
 
 class VaePlanner:
@@ -82,6 +88,7 @@ class VaePlanner:
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
         self.drive = DriveSignal(RATE_HZ, self.latent.drive_calibration())
+        self.phase = LatentPhase.from_latent(self.latent) if config.drive_phase_dims else None
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
@@ -126,9 +133,12 @@ class VaePlanner:
         self._planned_k = state.k
         mu, _ = self.model.encode_raw(self.features.window())
         for _ in range(ticks):
+            phase_rad = self.drive.phase_unwrapped_rad  # the phase of this tick's drive value
             drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
         z = mu.astype(np.float64)
         z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive
+        if self.phase is not None:
+            self.phase.write(z, phase_rad, gait.amplitude)
         for _ in range(ticks):
             z_filtered = self.filter.step(z)
         self.last_z, self.last_drive = z_filtered, drive

@@ -93,7 +93,7 @@ class WbcConfig:
     unload_ticks: int = 20  # 50 ms at 400 Hz
     touchdown_min_air_s: float | None = 0.05  # None: planned stance only (contact_gate)
     late_touchdown_height_m: float = 0.005  # planned stance this far up is swing (contact_gate)
-    late_touchdown_speed_mps: float = 0.5  # how fast such a foot reaches down to the ground
+    late_touchdown_speed_mps: float = 1.0  # how fast such a foot reaches down to the ground
     plan_timeout_s: float = 0.020
     failure_hold_s: float = 0.050
     eps_abs: float = 1e-7

@@ -5,9 +5,10 @@ drive signal; gait requests go through the operator core (rate limits) as over Z
 number is measured from the sim's RobotState stream (contact flags from the foot forces, the
 base twist and height), never from the planner.
 
-One continuous run (``walk``): the robot stands up into the trot at the dataset's cadence, walks
-forward at 0.3 m/s, turns on the spot at 0.4 rad/s, comes to stand at amplitude 0, and trots
-again at a faster cadence (swing 0.4 s).
+One continuous run (``walk``): the robot stands up into the trot at the dataset's cadence (swing
+0.5 s), goes to the paper's operating cadence (swing 0.25 s) and walks forward at 0.3 m/s, turns
+on the spot at 0.4 rad/s, then sweeps the swing 312.5 -> 125 ms (§V-E), takes the stance to the
+operator's minimum (0 s), comes to stand at amplitude 0 and trots again.
 """
 
 from __future__ import annotations
@@ -23,13 +24,19 @@ from shared.episodes import Episode, EpisodeRecorder
 
 DT_S = 1 / 400
 # (robot time [s], request): the scenario of the run
-WALK_S = 2.0, 12.0  # vx = 0.3 m/s
-TURN_S = 12.0, 22.0  # wz = 0.4 rad/s
-STAND_S = 22.0, 27.0  # amplitude 0
-FAST_S = 27.0, 34.0  # swing 0.4 s
-END_S = FAST_S[1]
+DATA_S = 0.0, 6.0  # swing 0.5 s, stance 0.075 s: the dataset's trot
+WALK_S = 6.0, 16.0  # swing 0.25 s, vx = 0.3 m/s
+TURN_S = 16.0, 26.0  # wz = 0.4 rad/s
+SLOW_S = 26.0, 31.0  # swing 0.3125 s (the paper's slowest)
+FAST_S = 31.0, 36.0  # swing 0.125 s (the paper's fastest)
+NO_STANCE_S = 36.0, 41.0  # stance 0 s
+STAND_S = 41.0, 46.0  # amplitude 0
+AGAIN_S = 46.0, 50.0  # swing 0.25 s, stance 0.075 s, the dataset's amplitude
+END_S = AGAIN_S[1]
 SETTLE_S = 2.0  # after each change, before measuring
-MID_SWING_TO_S = 0.25  # the paper: 4 -> 8 steps per second within one footstep (§V-E)
+# commanded swing [s] -> the spans walked with it
+SWING_SPANS = {0.5: (DATA_S,), 0.25: (WALK_S, TURN_S), 0.3125: (SLOW_S,), 0.125: (FAST_S,)}
+MID_SWING_FROM_S, MID_SWING_TO_S = 0.25, 0.125  # the paper: 4 -> 8 steps/s in one footstep (§V-E)
 
 
 @dataclass
@@ -48,11 +55,14 @@ def walk() -> Run:
     loop = VaeLoop("anymal_b")
     amplitude = loop.planner.latent.drive_amplitude
     requests = {
-        0.0: dict(swing_s=0.5, stance_s=0.075, amplitude=amplitude),
-        WALK_S[0]: dict(vx=0.3),
+        DATA_S[0]: dict(swing_s=0.5, stance_s=0.075, amplitude=amplitude),
+        WALK_S[0]: dict(swing_s=0.25, vx=0.3),
         TURN_S[0]: dict(vx=0.0, wz=0.4),
-        STAND_S[0]: dict(wz=0.0, amplitude=0.0),
-        FAST_S[0]: dict(swing_s=0.4, amplitude=amplitude),
+        SLOW_S[0]: dict(wz=0.0, swing_s=0.3125),
+        FAST_S[0]: dict(swing_s=0.125),
+        NO_STANCE_S[0]: dict(stance_s=0.0),
+        STAND_S[0]: dict(amplitude=0.0),
+        AGAIN_S[0]: dict(swing_s=0.25, stance_s=0.075, amplitude=amplitude),
     }
     ticks = {round(t / DT_S): request for t, request in requests.items()}
     recorder = EpisodeRecorder()
@@ -105,35 +115,44 @@ def test_trots_diagonal_pairs(walk: Run) -> None:
 
 
 def swing_medians_s(walk: Run) -> dict[float, float]:
-    """Median measured swing per commanded value: 0.5 s (the dataset's; forward and turning
-    walks pooled) and 0.4 s (faster than any swing in the data)."""
+    """Median measured swing per commanded value (SWING_SPANS), and the range reached."""
     contact = walk.episode["contact"]
     medians = {}
-    for swing_s, spans in ((0.5, (WALK_S, TURN_S)), (0.4, (FAST_S,))):
+    for swing_s, spans in SWING_SPANS.items():
         swings = np.concatenate([expert_metrics.swing_durations_s(
             contact[walk.window(span)], DT_S) for span in spans])
         assert swings.size >= 8, (swing_s, swings)
         medians[swing_s] = float(np.median(swings))
-        print(f"commanded {swing_s} s: measured median {medians[swing_s]:.3f} s, "
-              f"p10-p90 {np.percentile(swings, 10):.3f}-{np.percentile(swings, 90):.3f} s "
+        print(f"commanded {swing_s} s: measured median {medians[swing_s]:.3f} s "
+              f"({medians[swing_s] / swing_s - 1:+.1%}), p10-p90 "
+              f"{np.percentile(swings, 10):.3f}-{np.percentile(swings, 90):.3f} s "
               f"(n {swings.size})")
     return medians
 
 
 def test_a_faster_cadence_gives_shorter_swings(walk: Run) -> None:
     medians = swing_medians_s(walk)
-    assert medians[0.4] < medians[0.5] - 0.03
-    assert medians[0.4] == pytest.approx(0.4, rel=0.15)
+    assert medians[0.125] < medians[0.25] - 0.05 < medians[0.3125] - 0.08
+    assert medians[0.25] < medians[0.5] - 0.15
 
 
-@pytest.mark.xfail(strict=False, reason="issue 6 bound not reached at the dataset's cadence: "
-                   "commanded 0.5 s gives measured swings of 0.425 s median (-15.0 %; 0.4 s "
-                   "gives 0.362 s, -9.5 %): the decoded swing feet land before the predicted "
-                   "touchdown and the model's full-support band (0.11 s at 0.5 s) lengthens "
-                   "the full support instead")
 def test_swing_durations_within_15_percent_of_the_command(walk: Run) -> None:
     for swing_s, median_s in swing_medians_s(walk).items():
         assert median_s == pytest.approx(swing_s, rel=0.15)
+
+
+def test_stance_goes_down_to_its_minimum(walk: Run) -> None:
+    """Full support at the fastest cadence with stance 0.075 s, then with stance 0: shorter,
+    and reported against the dataset's 0.075 s (paper: 19.4 ms mean at its minimum, §V-E)."""
+    contact = walk.episode["contact"]
+    with_stance = expert_metrics.full_stance_durations_s(contact[walk.window(FAST_S)], DT_S)
+    minimum = expert_metrics.full_stance_durations_s(contact[walk.window(NO_STANCE_S)], DT_S)
+    print(f"full support at swing 0.125 s: stance 0.075 -> mean {with_stance.mean():.4f} s, "
+          f"stance 0 -> mean {minimum.mean():.4f} s (p10-p90 {np.percentile(minimum, 10):.4f}-"
+          f"{np.percentile(minimum, 90):.4f}, n {minimum.size})")
+    assert minimum.size >= 8
+    assert minimum.mean() < with_stance.mean() - 0.005
+    assert minimum.mean() < 0.075
 
 
 def test_amplitude_zero_comes_to_stand_and_walks_again(walk: Run) -> None:
@@ -144,7 +163,7 @@ def test_amplitude_zero_comes_to_stand_and_walks_again(walk: Run) -> None:
           f"{ep['base_pos_world'][stand, 2].min():.3f}-{ep['base_pos_world'][stand, 2].max():.3f}")
     assert all_down > 0.95
     assert np.ptp(ep["base_pos_world"][stand, 2]) < 0.03
-    assert expert_metrics.swing_durations_s(ep["contact"][walk.window(FAST_S)], DT_S).size >= 8
+    assert expert_metrics.swing_durations_s(ep["contact"][walk.window(AGAIN_S)], DT_S).size >= 8
 
 
 def _walk_until(loop: VaeLoop, seconds: float, recorder: EpisodeRecorder) -> None:
@@ -155,22 +174,25 @@ def _walk_until(loop: VaeLoop, seconds: float, recorder: EpisodeRecorder) -> Non
 
 
 def test_a_shorter_swing_commanded_mid_swing_shortens_that_swing() -> None:
-    """The paper's within-one-footstep cadence change (§V-E): two runs, identical up to the
-    middle of an LF swing; in one the swing is commanded from 0.5 s to 0.4 s there. The swing in
-    progress ends earlier than in the unchanged run."""
-    baseline_loop = VaeLoop("anymal_b")
-    amplitude = baseline_loop.planner.latent.drive_amplitude
-    baseline_loop.request(swing_s=0.5, stance_s=0.075, amplitude=amplitude)
+    """The paper's within-one-footstep cadence change (§V-E, 4 -> 8 steps per second): two runs,
+    identical up to the middle of an LF swing at 0.25 s; in one the swing is commanded to
+    0.125 s there. The swing in progress ends earlier than in the unchanged run."""
+    def trotting_loop() -> VaeLoop:
+        loop = VaeLoop("anymal_b")
+        loop.request(swing_s=MID_SWING_FROM_S, stance_s=0.075,
+                     amplitude=loop.planner.latent.drive_amplitude)
+        return loop
+
+    baseline_loop = trotting_loop()
     baseline = EpisodeRecorder()
-    _walk_until(baseline_loop, 9.0, baseline)
+    _walk_until(baseline_loop, 6.0, baseline)
     ep = baseline.episode()
     swings = [(a, b) for leg, a, b in expert_metrics.swing_runs(ep["contact"])
-              if leg == 0 and ep["t"][a] > 5.0 and (b - a) * DT_S > 0.3]
+              if leg == 0 and ep["t"][a] > 4.0 and (b - a) * DT_S > 0.15]
     start, end = swings[0]
-    change_t = ep["t"][start] + 0.2  # well inside the swing (~0.43 s long)
+    change_t = ep["t"][start] + 0.1  # well inside the swing (~0.25 s long)
 
-    changed_loop = VaeLoop("anymal_b")
-    changed_loop.request(swing_s=0.5, stance_s=0.075, amplitude=amplitude)
+    changed_loop = trotting_loop()
     changed = EpisodeRecorder()
     _walk_until(changed_loop, change_t, changed)
     changed_loop.request(swing_s=MID_SWING_TO_S)
@@ -179,6 +201,6 @@ def test_a_shorter_swing_commanded_mid_swing_shortens_that_swing() -> None:
     np.testing.assert_array_equal(contact[:start + 1], ep["contact"][:start + 1])  # same so far
     landed = start + np.flatnonzero(contact[start:, 0] > 0.5)[0]
     baseline_s, changed_s = (end - start) * DT_S, (landed - start) * DT_S
-    print(f"LF swing from t = {ep['t'][start]:.3f} s, change at +0.2 s: {baseline_s:.4f} s "
-          f"unchanged, {changed_s:.4f} s with swing_s 0.5 -> {MID_SWING_TO_S}")
+    print(f"LF swing from t = {ep['t'][start]:.3f} s, change at +0.1 s: {baseline_s:.4f} s "
+          f"unchanged, {changed_s:.4f} s with swing_s {MID_SWING_FROM_S} -> {MID_SWING_TO_S}")
     assert changed_s < baseline_s - 0.015
