@@ -2,14 +2,16 @@
 its detection latency, and the cost of one ELBO sample. In one process, lockstep (sim + planner +
 WBC + operator + monitor cores), the threshold from ``monitor.json`` beside the model.
 
-    python -m bench.monitor [--planner expert] [--nominal-minutes 2] [--forces 40,60,80,100,150]
-                            [--trials 3] [--seed 1]
+    python -m bench.monitor [--planner vae|expert] [--commands none|random]
+                            [--nominal-minutes 2] [--forces 40,60,80,100,150] [--trials 3]
+                            [--seed 1]
 
-Nominal: walking with the dataset's random twist commands (resampled every 5 s) with a seed
-other than the calibration's; every start event is a false alarm. Sweep: lateral 0.1 s pushes
-while walking in place, pushed at ``trials`` gait phases; a push counts as detected when the
-monitor's ``start`` event comes within 50 ms of the push's onset in every trial. The planner is a
-parameter; the VAE planner does not walk closed loop yet, so the recorded numbers use the expert.
+Nominal: walking the planner's nominal gait (VAE: swing 0.25 s) with a seed other than the
+calibration's, in place (``--commands none``, how the shipped VAE threshold was calibrated) or
+with the dataset's random twist commands resampled every 5 s (``random``); every start event
+is a false alarm. Sweep: lateral 0.1 s pushes while walking in place, pushed at ``trials`` gait
+phases; a push counts as detected when the monitor's ``start`` event comes within 50 ms of the
+push's onset in every trial.
 """
 
 from __future__ import annotations
@@ -24,11 +26,11 @@ from vaeloco.calibrate import nominal_walk, summary
 from vaeloco.experiment import push_trial
 
 
-def bench_nominal(planner: str, minutes: float, seed: int) -> dict:
+def bench_nominal(planner: str, minutes: float, seed: int, commands: str) -> dict:
     loop = WalkLoop(WalkConfig(planner=planner, seed=seed, monitor=MonitorConfig(respond=False)))
-    walk = nominal_walk(loop, 60.0 * minutes, seed, "random", progress=True,
+    walk = nominal_walk(loop, 60.0 * minutes, seed, commands, progress=True,
                         desc="nominal walk")
-    return {"planner": planner, "minutes": minutes, "seed": seed,
+    return {"planner": planner, "commands": commands, "minutes": minutes, "seed": seed,
             "threshold": loop.monitor.threshold, "threshold_source": loop.monitor.threshold_source,
             "fell": walk["fell"], "samples": int(walk["elbo"].size),
             "events": len([e for e in walk["events"] if e["kind"] == "start"]),
@@ -83,7 +85,8 @@ def bench_cost(model_names: list[str], ticks: int = 2000) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--planner", default="expert", choices=["vae", "expert"])
+    parser.add_argument("--planner", default="vae", choices=["vae", "expert"])
+    parser.add_argument("--commands", default="none", choices=["none", "random"])
     parser.add_argument("--nominal-minutes", type=float, default=2.0)
     parser.add_argument("--forces", default="40,60,80,100,125,150")
     parser.add_argument("--trials", type=int, default=3)
@@ -101,7 +104,8 @@ def main() -> None:
         print("smallest detected push:", results["sweep"]["smallest_detected_within_50ms_n"],
               "N, latency", results["sweep"]["latency_ms_at_smallest"], "ms", flush=True)
     if "nominal" not in skip and args.nominal_minutes > 0:
-        results["nominal"] = bench_nominal(args.planner, args.nominal_minutes, args.seed)
+        results["nominal"] = bench_nominal(args.planner, args.nominal_minutes, args.seed,
+                                           args.commands)
         print("nominal:", {k: v for k, v in results["nominal"].items() if k != "elbo"},
               flush=True)
     save("monitor", results)

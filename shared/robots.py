@@ -149,15 +149,16 @@ class CanonicalState:
 
 
 def rotation_matrix_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix R_world_base (3, 3) of a quaternion (w, x, y, z); normalised first."""
-    w, x, y, z = np.asarray(quat_wxyz, dtype=float) / np.linalg.norm(quat_wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """Rotation matrix R_world_base (3, 3) of a quaternion (w, x, y, z), normalised first; for
+    an array (..., 4) of quaternions, the matrices (..., 3, 3)."""
+    quat = np.asarray(quat_wxyz, dtype=float)
+    w, x, y, z = np.moveaxis(quat / np.linalg.norm(quat, axis=-1, keepdims=True), -1, 0)
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
 def _foot_sphere_from_urdf(urdf: ET.Element, foot_link: str) -> tuple[np.ndarray, float]:

@@ -15,9 +15,8 @@ onset to the ``start`` event) and the peak lateral base velocity (the paper's di
 divided by each robot's torque limit). Both robots walk nominally; the monitor records KL and
 reconstruction samples on each, and scipy's Mann-Whitney U test compares the distributions.
 
-Planner: ``planner="vae"`` (the paper's) or ``"expert"`` (the model-based trot planner). The VAE
-planner does not walk closed loop yet, so the numbers reported so far come from the expert; the
-monitor (and its ELBO) is the same whoever plans.
+Planner: ``planner="vae"`` (the paper's, the default) or ``"expert"`` (the model-based trot
+planner); the monitor (and its ELBO) is the same whoever plans.
 """
 
 from __future__ import annotations

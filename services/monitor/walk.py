@@ -7,11 +7,9 @@ takes state k and the same gait (and its override, if any, goes to the operator 
 tick); the sim steps to state k + 1. Every run is repeatable for a given seed.
 
 Planner modes: ``vae`` (the paper's VAE planner, the default of the issue) and ``expert`` (the
-model-based trot planner that made the VAE's training data). The VAE planner is still being made
-to walk closed loop; until it does, calibration, tests and experiments walk with ``expert``,
-which follows the operator's gait (swing, stance, twist) the same way, and say so. The expert
-runs with the WBC configuration the training data were made with (:func:`dataset_wbc_config`), so
-its nominal walking is the model's training distribution.
+model-based trot planner that made the VAE's training data). The expert runs with the WBC
+configuration the training data were made with (:func:`dataset_wbc_config`), so its nominal
+walking is the model's training distribution.
 """
 
 from __future__ import annotations
@@ -46,14 +44,13 @@ def default_gait(planner: str, model_amplitude: float | None = None) -> GaitPara
     """The nominal walking gait of a planner mode.
 
     ``expert``: the dataset's trot (swing 0.5 s, stance 0.075 s; paper §IV-A; amplitude 1 only
-    marks it as walking). ``vae``: the same trot, the cadence the shipped VAE walks (it learnt
-    from that trot only and walks swings of 0.4-0.5 s closed loop; the paper's experiments used
-    0.25 s, §V-H), at the drive amplitude the model found in its data.
+    marks it as walking). ``vae``: the cadence of the paper's disturbance experiments (swing
+    0.25 s, §V-H), the dataset's stance, at the drive amplitude the model found in its data.
     """
     if planner == "expert":
         return GaitParams(swing_s=0.5, stance_s=0.075, amplitude=1.0)
     if planner == "vae":
-        return GaitParams(swing_s=0.5, stance_s=0.075,
+        return GaitParams(swing_s=0.25, stance_s=0.075,
                           amplitude=1.0 if model_amplitude is None else model_amplitude)
     raise ValueError(f"planner {planner!r} is not one of {PLANNER_MODES}")
 

@@ -171,8 +171,9 @@ class VaePlanner:
         base_quat = quat_from_roll_pitch_yaw(dc[:, 3], dc[:, 4], yaw)
         # Feet (for logs and plots; the WBC uses the forward kinematics of q).
         feet_base = rows[:, FEATURE_SLICES["ee"]].reshape(horizon, 4, 3)
-        feet_world = np.stack([base_pos[i] + feet_base[i] @ rotation_matrix_from_quat_wxyz(
-            base_quat[i]).T for i in range(horizon)]).reshape(horizon, 12)
+        rotation = rotation_matrix_from_quat_wxyz(base_quat)  # (horizon, 3, 3) R_world_base
+        feet_world = (base_pos[:, None, :] + np.einsum("hij,hfj->hfi", rotation, feet_base)
+                      ).reshape(horizon, 12)
         contact = np.vstack([contacts, np.repeat(contacts[-1:], horizon - contacts.shape[0], 0)])
         self._seq += 1
         return Plan(k=state.k, seq=self._seq, source="vae",

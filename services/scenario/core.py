@@ -7,9 +7,8 @@ limits and validation apply to them as to any user's.
 
 ``square`` (the default of ``vaeloco up``): stand up into the trot, then four sides of a square,
 each a straight walk at 0.3 m/s and a 90 degree turn on the spot at 0.4 rad/s, with the gait
-changing along the way (cadence, full-support time), then the robot comes to stand (amplitude
-0). The changes stay within what the shipped VAE walks (swing 0.45-0.5 s at its own drive
-amplitude; a lower step height, 0.8 of it, made it stumble in the third side).
+changing along the way (cadence from the paper's slowest 312.5 ms to 150 ms, full-support
+time down to 0, step height), then the robot comes to stand (amplitude 0).
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ def square(amplitude: float) -> list[ScenarioStep]:
     # Per side: the swing and full-support time of its straight walk, and the step height as a
     # fraction of the drive amplitude (paper §V-E, V-G: cadence, stance and swing height set
     # online while walking).
-    sides = [(0.5, 0.075, 1.0), (0.45, 0.075, 1.0), (0.45, 0.1, 1.0), (0.5, 0.075, 1.0)]
+    sides = [(0.3125, 0.075, 1.0), (0.25, 0.075, 1.0), (0.15, 0.0, 1.0), (0.25, 0.075, 0.8)]
     steps = [ScenarioStep(1.0, {"swing_s": 0.5, "stance_s": 0.075, "amplitude": amplitude})]
     t = 3.0
     for swing_s, stance_s, height in sides:

@@ -1,6 +1,6 @@
 """``vaeloco calibrate`` on a copy of the shipped model (short walks; the shipped calibration is
 2 minutes): the file beside the checkpoint, one threshold per walking mode, what the monitor then
-loads. The expert walks (the VAE planner does not walk closed loop yet)."""
+loads. The expert walks (the cheaper planner: calibration does not depend on who plans)."""
 
 from __future__ import annotations
 

@@ -2,8 +2,8 @@
 prediction is compared with which realised states, the sample rate, the events and the override.
 
 The walk is recorded once; each test replays the recorded state stream into a fresh core, so the
-ELBO values are those of a real walking robot. The expert walks here because the VAE planner does
-not walk closed loop yet; the monitor does not know who planned.
+ELBO values are those of a real walking robot. The expert walks here (the monitor does not know
+who planned; the VAE planner's detection is in test_detection).
 """
 
 from __future__ import annotations

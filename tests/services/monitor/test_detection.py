@@ -1,20 +1,19 @@
-"""Detection and response in closed loop (sim + expert + WBC + operator + monitor cores, one
+"""Detection and response in closed loop (sim + VAE planner + WBC + operator + monitor cores, one
 process, lockstep) with the threshold calibrated beside the shipped model (``monitor.json``).
 
-The expert walks, monitored with the paper's original model (``anymal_b_l125_w256``), whose
-calibration was made with the expert at its nominal swing (0.5 s) and seed 0; these runs use
-other seeds. (The planner's default model, l6, is calibrated on its own VAE walking.) The 2-minute
-nominal walk and the sweep for the smallest detected push are in ``bench/monitor.py``.
+The VAE planner walks at the paper's swing of 0.25 s (§V-H), monitored with the planner's own
+model, whose calibration was made walking in place at that swing with seed 0; these runs use
+other seeds. The 2-minute nominal walk and the sweep for the smallest detected push are in
+``bench/monitor.py``.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from services.monitor.core import (
+    DEFAULT_MODEL,
     MonitorConfig,
     load_calibration,
     threshold_for,
@@ -22,8 +21,8 @@ from services.monitor.core import (
 from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 from vaeloco.calibrate import nominal_walk
 
-MODEL = Path(__file__).resolve().parents[3] / "models" / "anymal_b_l125_w256" / "model.pt"
-PUSH_N = 150.0  # lateral, 0.1 s: the bench's smallest detected push is well below this
+MODEL = DEFAULT_MODEL
+PUSH_N = 150.0  # lateral, 0.1 s: the bench's smallest detected push is below this
 PUSH_AT_TICK = 1200  # 3 s: walking, the monitor armed
 
 
@@ -45,8 +44,8 @@ def test_calibration_is_for_the_shipped_model_and_above_nominal(calibration):
 
 
 def test_no_event_in_nominal_walking_with_other_seed(calibration):
-    loop = WalkLoop(WalkConfig(planner="expert", seed=3, model_path=MODEL))
-    walk = nominal_walk(loop, seconds=12.0, seed=3, commands="random", resample_s=4.0)
+    loop = WalkLoop(WalkConfig(planner="vae", seed=3, model_path=MODEL))
+    walk = nominal_walk(loop, seconds=12.0, seed=3, commands="none")
     assert walk["fell"] is None
     assert walk["elbo"].size > 0.9 * (12.0 - 1.4) * RATE_HZ / 2
     assert loop.monitor.threshold_source.startswith("monitor.json")
@@ -56,7 +55,7 @@ def test_no_event_in_nominal_walking_with_other_seed(calibration):
 
 def test_a_push_is_detected_within_50_ms_and_the_operator_halves_the_swing_for_1_5_s(
         calibration):
-    loop = WalkLoop(WalkConfig(planner="expert", seed=1, model_path=MODEL,
+    loop = WalkLoop(WalkConfig(planner="vae", seed=1, model_path=MODEL,
                                 monitor=MonitorConfig(respond=True)))
     nominal_swing_s = loop.gait0.swing_s
     threshold = threshold_for(loop.monitor.threshold_modes, nominal_swing_s)

@@ -2,7 +2,7 @@
 and it keeps working; killing it never stops the walking robot, and a restarted monitor resumes.
 
 The walking system runs in lockstep (sim, WBC, expert planner, operator: separate processes); the
-expert plans because the VAE planner does not walk closed loop yet.
+monitor does not know who planned.
 """
 
 from __future__ import annotations

@@ -1,18 +1,20 @@
-"""The expert trot over Zenoh in real time, measured from the MCAP the recorder wrote.
+"""A trot over Zenoh in real time (expert or VAE planner), measured from the recorded MCAP.
 
-Router, recorder, operator, WBC, expert planner and sim run as separate processes on loopback
-(what ``vaeloco up --planner expert`` starts, without the monitor), the sim the clock. The gait
-timing is set through the operator (``operator/gait/set``) before the sim starts; every
-``--resample`` seconds a new twist, drawn uniformly from the dataset's COMMAND_RANGES, is sent the
-same way. Everything reported comes from the recording: swing and full-stance durations from the
+Router, recorder, operator, WBC, planner and sim run as separate processes on loopback (what
+``vaeloco up`` starts; with the VAE planner the monitor too, detect only), the sim the clock. The
+gait timing is set through the operator (``operator/gait/set``) before the sim starts; then the
+twist commands are sent the same way: ``--twists random`` a new twist every ``--resample``
+seconds, drawn uniformly from the dataset's COMMAND_RANGES; ``--twists walk-turn`` vx = 0.3 m/s
+for the first half of the run, then wz = 0.4 rad/s (the VAE planner's real-time acceptance).
+Everything reported comes from the recording: swing and full-stance durations from the
 contact flags (foot forces), foot apex clearance, base height and tilt, the twist tracking error
 from 1 s after each command (against the command sent and against the operator's rate-limited
 effective gait), states the planner skipped (plans per state), and the sim's deadline misses.
 If the robot falls (base below 0.3 m), the gait and tracking numbers cover the run up to 0.5 s
 before the fall, and the fall time is reported.
 
-    python -m bench.expert_realtime [--seconds 60] [--robot anymal_b] [--swing 0.5]
-        [--stance 0.075] [--seed 0]
+    python -m bench.realtime [--planner-mode expert|vae] [--seconds 60] [--robot anymal_b]
+        [--swing 0.5] [--stance 0.075] [--twists random|walk-turn] [--seed 0]
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from shared.robots import get_robot, rotation_matrix_from_quat_wxyz
 from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
 from vaeloco.dataset import sample_command
+from vaeloco.launcher import scenario_amplitude
 
 DT_S = 1.0 / 400.0
 SETTLE_S = 1.0  # the issue's: tracking error from 1 s after each command
@@ -53,25 +56,44 @@ def _query_gait(session: zenoh.Session, key: str) -> GaitParams | None:
     return None
 
 
-def run_system(robot: str, seconds: float, swing_s: float, stance_s: float, seed: int,
-               resample_s: float, out_dir: Path) -> tuple[Path, list[tuple[int, list[float]]]]:
+WALK_TURN = ((0.3, 0.0, 0.0), (0.0, 0.0, 0.4))  # vx [m/s], then wz [rad/s] (issue acceptance)
+
+
+def twist_schedule(twists: str, seconds: float, resample_s: float,
+                   seed: int) -> list[tuple[float, list[float]]]:
+    """(start [s after the first state], twist) commands of a run."""
+    if twists == "walk-turn":
+        return [(0.0, list(WALK_TURN[0])), (seconds / 2.0, list(WALK_TURN[1]))]
+    if twists != "random":
+        raise ValueError(f"twists must be 'random' or 'walk-turn', not {twists!r}")
+    rng = np.random.default_rng(seed)
+    return [(i * resample_s, sample_command(rng).tolist())
+            for i in range(int(np.ceil(seconds / resample_s)))]
+
+
+def run_system(robot: str, seconds: float, swing_s: float, stance_s: float,
+               schedule: list[tuple[float, list[float]]], out_dir: Path,
+               planner_mode: str = "expert") -> tuple[Path, list[tuple[int, list[float]]]]:
     """Run the system; returns the MCAP path and the (wall time ns, twist) commands sent."""
     keys = Keys(robot)
-    mcap_name = f"expert_realtime_{robot}.mcap"
-    rng = np.random.default_rng(seed)
+    mcap_name = f"realtime_{planner_mode}_{robot}.mcap"
     sent: list[tuple[int, list[float]]] = []
     first_state = threading.Event()
     with loopback_system() as procs:
         session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
         started = {}
-        for service, args in (("recorder", ["--out", str(out_dir), "--file-name", mcap_name]),
-                              ("operator", []), ("wbc", []),
-                              ("planner", ["--planner-mode", "expert"])):
+        services = [("recorder", ["--out", str(out_dir), "--file-name", mcap_name]),
+                    ("operator", []), ("wbc", []), ("planner", ["--planner-mode", planner_mode])]
+        if planner_mode == "vae":
+            services.append(("monitor", ["--no-respond"]))
+        for service, args in services:
             started[service] = procs.start("run", service, "--robot", robot, *args)
             wait_alive(session, keys.alive(service))
         gait_set = keys.gait_set
+        amplitude = scenario_amplitude() if planner_mode == "vae" else 1.0
         session.put(gait_set, json.dumps({"swing_s": swing_s, "stance_s": stance_s,
-                                          "amplitude": 1.0, "vx": 0.0, "vy": 0.0, "wz": 0.0}))
+                                          "amplitude": amplitude, "vx": 0.0, "vy": 0.0,
+                                          "wz": 0.0}))
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:  # the operator ramps its effective gait
             gait = _query_gait(session, keys.gait)
@@ -87,15 +109,15 @@ def run_system(robot: str, seconds: float, swing_s: float, stance_s: float, seed
             raise RuntimeError("no state from the sim")
         sub.undeclare()
         start = time.monotonic()
-        for i in range(int(np.ceil(seconds / resample_s))):
-            twist = sample_command(rng)
-            session.put(gait_set, json.dumps({"vx": twist[0], "vy": twist[1], "wz": twist[2]}))
-            sent.append((time.time_ns(), twist.tolist()))
-            time.sleep(max(0.0, start + (i + 1) * resample_s - time.monotonic()))
+        for at_s, twist in schedule:
+            time.sleep(max(0.0, start + at_s - time.monotonic()))
             if sim.poll() is not None:
                 break
+            session.put(gait_set, json.dumps({"vx": twist[0], "vy": twist[1], "wz": twist[2]}))
+            sent.append((time.time_ns(), twist))
         sim.wait(timeout=seconds + 60)
-        for service in ("planner", "wbc", "operator", "recorder"):  # the recorder drains last
+        stop_order = [name for name, _ in services[::-1]]  # the recorder drains last
+        for service in stop_order:
             started[service].send_signal(signal.SIGTERM)
             started[service].wait(timeout=RECORDER_DRAIN_S)
         session.close()
@@ -203,24 +225,28 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--planner-mode", default="expert", choices=("expert", "vae"))
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--robot", default="anymal_b")
     parser.add_argument("--swing", type=float, default=0.5, help="swing_s [s]")
     parser.add_argument("--stance", type=float, default=0.075, help="stance_s [s]")
-    parser.add_argument("--resample", type=float, default=5.0, help="twist resampling [s]")
+    parser.add_argument("--twists", default="random", choices=("random", "walk-turn"))
+    parser.add_argument("--resample", type=float, default=5.0,
+                        help="random twists: resampling period [s]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--keep", type=Path, default=None, help="keep the MCAP in this folder")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
-        mcap, sent = run_system(args.robot, args.seconds, args.swing, args.stance, args.seed,
-                                args.resample, out)
+        schedule = twist_schedule(args.twists, args.seconds, args.resample, args.seed)
+        mcap, sent = run_system(args.robot, args.seconds, args.swing, args.stance, schedule,
+                                out, args.planner_mode)
         r = analyse(mcap, args.robot, args.swing, args.stance, sent)
     sw, st, apex = r["swing_s"], r["full_stance_s"], r["apex_clearance_m"]
     tv, te = r["tracking_vs_sent"], r["tracking_vs_effective"]
-    print(f"{args.robot}, expert over Zenoh, real time, {r['sim_s']:.1f} s, swing {args.swing} / "
-          f"stance {args.stance} s commanded")
+    print(f"{args.robot}, {args.planner_mode} planner over Zenoh, real time, {r['sim_s']:.1f} s, "
+          f"swing {args.swing} / stance {args.stance} s commanded, twists {args.twists}")
     print(f"  swing median {sw.get('median', float('nan')):.4f} s (n {sw['n']}), full stance "
           f"median {st.get('median', float('nan')):.4f} s (n {st['n']}); apex "
           f"{apex.get('min', float('nan')):.3f}..{apex.get('max', float('nan')):.3f} m")
@@ -235,8 +261,10 @@ def main() -> None:
           f"{100 * r['plan_coverage_until_fall']:.0f} % of its states); states without a plan "
           f"{r['states_without_plan']} / {r['states']}; sim deadline misses "
           f"{r['sim_deadline_misses']}")
-    name = f"expert_realtime_{args.robot}_swing{round(1e3 * args.swing)}ms"
-    save(name, r | {"robot": args.robot, "seconds": args.seconds, "seed": args.seed,
+    name = (f"realtime_{args.planner_mode}_{args.robot}_swing{round(1e3 * args.swing)}ms"
+            f"_{args.twists}")
+    save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode,
+                    "seconds": args.seconds, "seed": args.seed, "twists": args.twists,
                     "twists_sent": [twist for _, twist in sent]})
 
 

@@ -1,0 +1,42 @@
+"""ANYmal C walks with the ANYmal B model, no retraining (paper §V-I), lockstep in one process.
+
+Torques enter the features divided by each robot's torque limit (shared.features) and the WBC
+runs C's own model; the planner is the B checkpoint as shipped. Measured from the sim's
+RobotState: no fall in 60 s at each of the issue's cadences, diagonal trot, swing durations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.planner import expert_metrics
+from services.planner.vae_loop import VaeLoop
+
+DT_S = 1 / 400
+WALK_S = 60.0
+SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
+
+
+@pytest.mark.parametrize("swing_s", [0.25, 0.15])
+def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float) -> None:
+    loop = VaeLoop("anymal_c")
+    assert "anymal_b" in str(loop.planner.config.model_path)
+    loop.request(swing_s=swing_s, stance_s=0.075, amplitude=loop.planner.latent.drive_amplitude)
+    contact, height = [], []
+    while loop.state.t < WALK_S - 1e-9:
+        state, _, _ = loop.step()
+        contact.append(state.contact)
+        height.append(state.base_pos_world[2])
+        fell = loop.fall_reason()
+        assert fell is None, f"{fell} at t = {loop.state.t:.2f} s"
+    contact = np.array(contact)[round(SETTLE_S / DT_S):]
+    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    pair_a = (contact[:, 0] > 0.5) == (contact[:, 3] > 0.5)
+    print(f"ANYmal C, B model, swing {swing_s} s: measured median {np.median(swings):.4f} s "
+          f"(n {swings.size}), base height {min(height):.3f}-{max(height):.3f} m, "
+          f"pair A in phase {pair_a.mean():.3f}")
+    assert min(height) > 0.4
+    assert swings.size > 0.8 * 4 * (WALK_S - SETTLE_S) / (2 * (swing_s + 0.075))
+    assert np.median(swings) == pytest.approx(swing_s, rel=0.15)
+    assert pair_a.mean() > 0.85
