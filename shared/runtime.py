@@ -76,20 +76,25 @@ class Counters:
             setattr(self, name, getattr(self, name) + n)
 
 
-REALTIME_PRIORITY = 50  # SCHED_FIFO priority of the control loop (sim, planner, wbc)
+REALTIME_PRIORITY = 50  # SCHED_FIFO priority of a control-loop service without its own below
+# Ours: the critical path of a tick is sim -> WBC -> sim (the WBC tracks the newest plan it has,
+# so the planner is off it in real time): the sim (the clock) preempts the WBC, the WBC the
+# planner, and all three preempt every normal process.
+REALTIME_PRIORITIES = {"sim": 60, "wbc": 55, "planner": 50}
 BACKGROUND_NICE = 10  # the recorder yields the CPU to the control loop
 
 
-def set_scheduling(priority: str) -> str:
+def set_scheduling(priority: str, realtime_priority: int = REALTIME_PRIORITY) -> str:
     """Give this process (and every thread it starts later) a scheduling class.
 
-    ``"realtime"``: SCHED_FIFO, as a robot's control loop runs (needs CAP_SYS_NICE; falls back to
-    normal with a log line). ``"background"``: nice +10. ``"normal"``: unchanged. Call it before
-    the Zenoh session opens, so Zenoh's own threads inherit it. Returns what was applied.
+    ``"realtime"``: SCHED_FIFO at ``realtime_priority``, as a robot's control loop runs (needs
+    CAP_SYS_NICE; falls back to normal with a log line). ``"background"``: nice +10.
+    ``"normal"``: unchanged. Call it before the Zenoh session opens, so Zenoh's own threads
+    inherit it. Returns what was applied.
     """
     if priority == "realtime":
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(realtime_priority))
             return "realtime"
         except (AttributeError, PermissionError, OSError) as exc:
             log.info("no real-time scheduling (%s): running at normal priority", exc)
@@ -106,7 +111,8 @@ class ServiceRuntime:
     def __init__(self, service: str, robot: str, settings: ZenohSettings | None = None,
                  install_signal_handlers: bool = True, priority: str = "normal") -> None:
         self.service = service
-        self.scheduling = set_scheduling(priority)
+        self.scheduling = set_scheduling(priority,
+                                         REALTIME_PRIORITIES.get(service, REALTIME_PRIORITY))
         self.keys = Keys(robot)
         self.settings = settings or ZenohSettings.from_env()
         self.stop_event = threading.Event()
