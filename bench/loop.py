@@ -6,7 +6,8 @@ deadline misses of the sim (command k not in by tick k+1) and state → command 
 
 With ``--planner-mode vae`` the monitor runs too (detect only, as ``vaeloco up``), so every
 service is in the loop; ``--walk`` sends the operator a trot at 0.3 m/s before the sim starts
-(the VAE at its drive amplitude) and reports the lowest base height, so a fall shows.
+(swing ``--swing``, default 0.25 s, the paper's; the VAE at its drive amplitude) and reports the
+lowest base height, so a fall shows.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
 
 
-def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False) -> dict:
+def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
+            swing_s: float = 0.25) -> dict:
     keys = Keys(robot)
     heights: list[float] = []
     sent: dict[str, dict[int, int]] = {"state": {}, "plan": {}, "command": {}}
@@ -66,7 +68,7 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False) -
             from vaeloco.launcher import scenario_amplitude
 
             amplitude = scenario_amplitude() if planner_mode == "vae" else 1.0
-            session.put(keys.gait_set, json.dumps({"swing_s": 0.5, "stance_s": 0.075,
+            session.put(keys.gait_set, json.dumps({"swing_s": swing_s, "stance_s": 0.075,
                                                    "amplitude": amplitude, "vx": 0.3}))
             time.sleep(0.5)
         sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
@@ -94,8 +96,9 @@ def main() -> None:
     parser.add_argument("--robot", default="anymal_b")
     parser.add_argument("--planner-mode", default="stand", choices=("stand", "expert", "vae"))
     parser.add_argument("--walk", action="store_true", help="trot at 0.3 m/s (not stand)")
+    parser.add_argument("--swing", type=float, default=0.25, help="walk: swing_s [s]")
     args = parser.parse_args()
-    r = measure(args.robot, args.seconds, args.planner_mode, args.walk)
+    r = measure(args.robot, args.seconds, args.planner_mode, args.walk, args.swing)
     s2c, s2p = r["state_to_command"], r["state_to_plan"]
     print(f"{args.robot}, planner {args.planner_mode}, {args.seconds:g} s real time: deadline "
           f"misses {r['deadline_misses']} / {r['ticks']} ({r['miss_percent']:.2f} %)")
@@ -103,7 +106,8 @@ def main() -> None:
           f"max {s2c['max_ms']:.1f} ms; state → plan p50 {s2p['p50_ms']:.3f} ms, "
           f"p99 {s2p['p99_ms']:.3f} ms; lowest base height {r['min_base_height_m']:.3f} m")
     name = f"loop_{args.robot}_{args.planner_mode}{'_walk' if args.walk else ''}"
-    save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode, "walk": args.walk})
+    save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode, "walk": args.walk,
+                    "swing_s": args.swing if args.walk else None})
 
 
 if __name__ == "__main__":

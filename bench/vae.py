@@ -23,10 +23,11 @@ import numpy as np
 import torch
 
 from bench.common import percentiles_ms, save
+from shared.blas import set_blas_threads
 from shared.features import AnchorConfig, FeatureStats
 from shared.runtime import set_scheduling
 from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_model import NumpyVae, VaeModel, load_model, set_blas_threads
+from shared.vae_model import NumpyVae, VaeModel, load_model
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")

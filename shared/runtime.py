@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from shared.blas import set_blas_threads
 from shared.keys import Keys
 from shared.messages import Error, M, Message, MessageError, Stats, decode, encode
 from shared.zenoh_settings import ZenohSettings
@@ -113,6 +114,7 @@ class ServiceRuntime:
         self.service = service
         self.scheduling = set_scheduling(priority,
                                          REALTIME_PRIORITIES.get(service, REALTIME_PRIORITY))
+        set_blas_threads(1)  # batch-1 linear algebra: no BLAS worker spinning beside the loop
         self.keys = Keys(robot)
         self.settings = settings or ZenohSettings.from_env()
         self.stop_event = threading.Event()
@@ -161,7 +163,8 @@ class ServiceRuntime:
 
     def subscribe(self, key: str, cls: type[Message] | None,
                   handler: Callable[[Any, str], None]) -> None:
-        """Call ``handler(message, key)`` for every valid message on ``key`` (zenoh's thread).
+        """Call ``handler(message, key)`` for every valid message on ``key`` (on the Python
+        thread zenoh-python runs the subscriber's callbacks on).
 
         With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
         """

@@ -19,7 +19,6 @@ buffers and streams are its own: one :class:`VaeModel` per thread.
 
 from __future__ import annotations
 
-import ctypes
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from shared.blas import set_blas_threads
 from shared.drive_signal import DriveCalibration
 from shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
 from shared.vae import ACTION_DIM, FEET, LOGVAR_MAX, LOGVAR_MIN, VaeConfig, VaeNet
@@ -83,24 +83,6 @@ class LatentInfo:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> LatentInfo:
         return cls(**{k: v for k, v in values.items() if k in cls.__dataclass_fields__})
-
-
-_BLAS_SET_THREADS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads")
-
-
-def set_blas_threads(threads: int) -> bool:
-    """Limit numpy's OpenBLAS to ``threads`` threads (process-wide, like
-    ``torch.set_num_threads``); False where numpy's BLAS is not an OpenBLAS found next to it."""
-    libs = sorted((Path(np.__file__).parent.parent / "numpy.libs").glob("lib*openblas*.so*"))
-    for lib in libs:
-        handle = ctypes.CDLL(str(lib))
-        for name in _BLAS_SET_THREADS:
-            setter = getattr(handle, name, None)
-            if setter is not None:
-                setter(int(threads))
-                return True
-    return False
 
 
 class NumpyMlp:
