@@ -448,9 +448,10 @@ def report(path: Path, out_dir: Path | None) -> None:
         raise click.ClickException(f"cannot report on {path}: {exc}") from None
     for row in summary.get("by_commanded_swing", []):
         measured = row["measured_swing_median_s"]
-        click.echo(f"swing_s {row['swing_s']:.4f}: measured median "
-                   f"{'-' if measured is None else f'{measured:.4f}'} s over {row['swings']} "
-                   f"swings")
+        support = row["full_support_median_s"]
+        click.echo(f"swing_s {row['swing_s']:.4f}: measured median {measured:.4f} s over "
+                   f"{row['swings']} swings, full support median "
+                   f"{'-' if support is None else f'{support:.4f}'} s")
     click.echo(f"base height {summary['base_height_m']['min']:.3f}-"
                f"{summary['base_height_m']['max']:.3f} m; plots and summary.json in {out}")
 

@@ -110,7 +110,8 @@ def _phases(contact: np.ndarray) -> tuple[list[tuple[float, float]], list[tuple[
 
 
 def summarize_run(run: RunData) -> dict[str, Any]:
-    """The numbers: per commanded swing_s, the measured swing and full-support medians; the
+    """The numbers: per commanded swing_s held long enough for a swing to start in it, the
+    measured swing and full-support medians; the
     twist tracking errors; the base height range; the latent range."""
     ep = run.states
     contact, t_s = ep["contact"], ep["t"]
@@ -126,6 +127,8 @@ def summarize_run(run: RunData) -> dict[str, Any]:
         for value in np.unique(np.round(swing_cmd[np.isfinite(swing_cmd)], 4)):
             measured = [d for a, d in swings if abs(swing_cmd[a] - value) < 1e-4]
             stance = [d for a, d in full if abs(swing_cmd[a] - value) < 1e-4]
+            if not measured:  # a value the operator's rate limit only passed through
+                continue
             out["by_commanded_swing"].append({
                 "swing_s": float(value), "measured_swing_median_s":
                     float(np.median(measured)) if measured else None,
