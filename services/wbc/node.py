@@ -3,8 +3,8 @@
 One command per state, computed as soon as the state arrives. The plan's arrival is stamped with
 the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
 lockstep the WBC also waits (bounded) for the plan of the same tick while a planner is alive, so
-runs repeat exactly. No
-state for ``STATE_TIMEOUT_S`` makes it command damping and say so; a ``sim/reset`` clears it.
+runs repeat exactly. No state for ``STATE_TIMEOUT_S`` (lockstep: ``LOCKSTEP_STATE_TIMEOUT_S``)
+makes it command damping and say so; a ``sim/reset`` clears it.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.wbc")
 STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trusting its estimate
+# Lockstep: the sim waits for each command, so a slow tick on a loaded machine is not a fault.
+LOCKSTEP_STATE_TIMEOUT_S = 1.0
 LOCKSTEP_PLAN_WAIT_S = 1.0
 
 
@@ -60,8 +62,9 @@ class WbcNode:
         runtime.ready()
         last_state: RobotState | None = None
         state_stale_reported = False
+        state_timeout_s = LOCKSTEP_STATE_TIMEOUT_S if self.lockstep else STATE_TIMEOUT_S
         while runtime.running:
-            state = self._states.take(timeout_s=STATE_TIMEOUT_S)
+            state = self._states.take(timeout_s=state_timeout_s)
             if self._reset.is_set():
                 self._reset.clear()
                 self.core.reset()
@@ -69,7 +72,7 @@ class WbcNode:
             if state is None:
                 if last_state is not None and not state_stale_reported:
                     runtime.report_error(runtime.keys.state,
-                                         f"no state for {1e3 * STATE_TIMEOUT_S:.0f} ms after tick "
+                                         f"no state for {1e3 * state_timeout_s:.0f} ms after tick "
                                          f"{last_state.k}: commanding damping")
                     self._command_pub.put(self.core.damping_command(last_state.k))
                     runtime.mode = "damping"
