@@ -116,7 +116,8 @@ def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae
     """Walk, measure, and (``write``) store ``monitor.json`` beside ``model_path``; returns it.
 
     ``swing_s``: walk at this swing duration instead of the planner's nominal one. The file keeps
-    one entry per (robot, planner, swing) in ``modes``; the top level is the latest run.
+    one entry per (robot, planner, swing, twist commands) in ``modes``; the top level is the
+    latest run.
     """
     if minutes <= 0 or margin < 0:
         raise ValueError("minutes must be > 0 and margin >= 0")
@@ -170,8 +171,10 @@ def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae
     return result
 
 
-def _mode_key(entry: dict[str, Any]) -> tuple[str, str, float]:
-    return (entry["robot"], entry["planner"], round(entry["walking"]["gait"]["swing_s"], 4))
+def _mode_key(entry: dict[str, Any]) -> tuple[str, str, float, str]:
+    walking = entry["walking"]
+    return (entry["robot"], entry["planner"], round(walking["gait"]["swing_s"], 4),
+            walking.get("commands", "random"))
 
 
 def _merged_modes(path: Path, result: dict[str, Any]) -> list[dict[str, Any]]:

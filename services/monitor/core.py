@@ -50,7 +50,10 @@ checkpoint (``monitor.json``, written by ``vaeloco calibrate``), else the paper'
 nominal ELBO depends on the swing duration (the expert walking 2 min with random twists: p50 6.5,
 max 77 at 0.5 s; p50 62, max 216 at 0.25 s): the file holds one threshold per calibrated walking
 mode and the monitor uses the one whose swing is nearest the nominal swing (the operator's,
-outside our own override).
+outside our own override). A mode is also walking in place or moving (calibrated with twist
+commands): turning and walking raise the nominal ELBO further (the VAE at 0.25 s: max 125 in
+place, 771 with the dataset's random twists), so while a twist is commanded the monitor takes
+the nearest moving mode, in place the nearest in-place one (either kind when only one exists).
 """
 
 from __future__ import annotations
@@ -145,26 +148,46 @@ def load_calibration(model_path: Path) -> dict[str, Any] | None:
     return data
 
 
-def calibrated_modes(data: dict[str, Any]) -> list[tuple[float, float]]:
-    """(nominal swing_s, threshold) of each walking mode a calibration file holds."""
-    modes = [(float(m["walking"]["gait"]["swing_s"]), float(m["threshold"]))
+MOVING_TWIST = 1e-3  # |vx|, |vy| [m/s] or |wz| [rad/s] above this: a twist is commanded
+
+
+@dataclass(frozen=True)
+class ThresholdMode:
+    """One calibrated walking mode: its nominal swing, whether it walked with twist commands."""
+
+    swing_s: float
+    moving: bool
+    threshold: float
+
+
+def is_moving(gait: GaitParams) -> bool:
+    """A twist is commanded (the robot walks or turns, not in place)."""
+    return max(abs(gait.vx), abs(gait.vy), abs(gait.wz)) > MOVING_TWIST
+
+
+def calibrated_modes(data: dict[str, Any]) -> list[ThresholdMode]:
+    """The walking modes a calibration file holds (moving: calibrated with twist commands)."""
+    modes = [ThresholdMode(float(m["walking"]["gait"]["swing_s"]),
+                           m["walking"].get("commands", "random") != "none", float(m["threshold"]))
              for m in data.get("modes", []) if isinstance(m, dict) and "threshold" in m]
     if not modes:
-        swing = data.get("walking", {}).get("gait", {}).get("swing_s", 0.5)
-        modes = [(float(swing), float(data["threshold"]))]
+        walking = data.get("walking", {})
+        modes = [ThresholdMode(float(walking.get("gait", {}).get("swing_s", 0.5)),
+                               walking.get("commands", "random") != "none",
+                               float(data["threshold"]))]
     return modes
 
 
-def resolve_threshold(config: MonitorConfig) -> tuple[list[tuple[float, float]], str]:
-    """((swing_s, threshold) per calibrated walking mode, where they came from): the config's
-    threshold for every swing, the calibration file's, or the paper's."""
+def resolve_threshold(config: MonitorConfig) -> tuple[list[ThresholdMode], str]:
+    """(the calibrated walking modes, where they came from): the config's threshold for every
+    mode, the calibration file's, or the paper's."""
     if config.threshold is not None:
-        return [(0.0, float(config.threshold))], "config"
+        return [ThresholdMode(0.0, False, float(config.threshold))], "config"
     data = load_calibration(config.model_path)
     if data is None:
         log.warning("no calibration beside %s: using the paper's threshold %.1f "
                     "(run `vaeloco calibrate`)", config.model_path, PAPER_THRESHOLD)
-        return [(0.0, PAPER_THRESHOLD)], "paper"
+        return [ThresholdMode(0.0, False, PAPER_THRESHOLD)], "paper"
     source = str(calibration_path(config.model_path).name)
     sha = data.get("model_sha256")
     if sha and Path(config.model_path).exists() and sha != file_sha256(Path(config.model_path)):
@@ -174,9 +197,11 @@ def resolve_threshold(config: MonitorConfig) -> tuple[list[tuple[float, float]],
     return calibrated_modes(data), source
 
 
-def threshold_for(modes: list[tuple[float, float]], swing_s: float) -> float:
-    """The threshold of the calibrated walking mode whose swing is nearest ``swing_s``."""
-    return min(modes, key=lambda mode: abs(mode[0] - swing_s))[1]
+def threshold_for(modes: list[ThresholdMode], swing_s: float, moving: bool = False) -> float:
+    """The threshold of the calibrated mode of the same kind (moving or in place) whose swing is
+    nearest ``swing_s``; of either kind when none is of that kind."""
+    same_kind = [m for m in modes if m.moving == moving] or modes
+    return min(same_kind, key=lambda m: abs(m.swing_s - swing_s)).threshold
 
 
 # ------------------------------------------------------------------------------------------
@@ -227,7 +252,8 @@ class MonitorCore:
         self.robot = robot
         self.model = model or load_model(self.config.model_path)
         self.threshold_modes, self.threshold_source = resolve_threshold(self.config)
-        self.threshold = self.threshold_modes[0][1]
+        self.threshold = self.threshold_modes[0].threshold
+        self._nominal_moving = False
         cfg = self.model.config
         self.horizon = cfg.horizon
         self._row_divisor = {"row": cfg.horizon, "mean": cfg.horizon * cfg.state_dim}.get(
@@ -305,9 +331,11 @@ class MonitorCore:
         self._last_k = state.k
         t_s = float(state.t)
         if t_s >= self._override_until_s + NOMINAL_SETTLE_S or self._nominal_swing_s is None:
-            if gait.swing_s != self._nominal_swing_s:
-                self.threshold = threshold_for(self.threshold_modes, gait.swing_s)
+            moving = is_moving(gait)
+            if gait.swing_s != self._nominal_swing_s or moving != self._nominal_moving:
+                self.threshold = threshold_for(self.threshold_modes, gait.swing_s, moving)
             self._nominal_swing_s = gait.swing_s
+            self._nominal_moving = moving
         self.features.push(state)
         armed = self._update_armed(t_s, gait)
         out = MonitorOutput()

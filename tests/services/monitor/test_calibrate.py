@@ -39,3 +39,31 @@ def test_calibration_writes_one_threshold_per_walking_mode_and_the_monitor_uses_
     assert core.threshold_source == "monitor.json"
     assert threshold_for(core.threshold_modes, 0.5) == first["threshold"]
     assert threshold_for(core.threshold_modes, 0.3) == second["threshold"]
+
+
+def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_twist(model_copy):
+    """A calibration walking in place and one with twist commands at the same swing are two
+    modes; the monitor takes the moving one only while a twist is commanded."""
+    from services.monitor.walk import WalkConfig, WalkLoop
+    from shared.messages import GaitParams
+
+    in_place = calibrate(minutes=0.05, planner="expert", model_path=model_copy, swing_s=0.4,
+                         commands="none", progress=False)
+    moving = calibrate(minutes=0.05, planner="expert", model_path=model_copy, swing_s=0.4,
+                       commands="random", progress=False)
+    data = json.loads((model_copy.parent / "monitor.json").read_text())
+    kinds = [m["walking"]["commands"] for m in data["modes"]
+             if m["walking"]["gait"]["swing_s"] == 0.4]
+    assert sorted(kinds) == ["none", "random"]
+    assert in_place["threshold"] != moving["threshold"]
+    core = MonitorCore(MonitorConfig(model_path=model_copy), "anymal_b")
+    assert threshold_for(core.threshold_modes, 0.4, moving=False) == in_place["threshold"]
+    assert threshold_for(core.threshold_modes, 0.4, moving=True) == moving["threshold"]
+    # The core switches with the operator's gait, measured on a real state stream.
+    loop = WalkLoop(WalkConfig(planner="expert", model_path=model_copy))
+    state = loop.state
+    core.step(state, GaitParams(swing_s=0.4, amplitude=1.0))
+    assert core.threshold == in_place["threshold"]
+    loop.step()
+    core.step(loop.state, GaitParams(swing_s=0.4, amplitude=1.0, vx=0.3))
+    assert core.threshold == moving["threshold"]
