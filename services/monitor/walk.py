@@ -34,9 +34,10 @@ DT_S = 1.0 / RATE_HZ
 
 
 def dataset_wbc_config(robot: str) -> WbcConfig:
-    """The WBC as the VAE's training data were made with the expert: its softer swing PD, and
-    no touchdown gate (added to the WBC after the data; with it on, the expert's walking differs
-    enough that the shipped model's ELBO rises from ~9 to ~2000 on average, measured)."""
+    """The WBC the expert walks with here: the defaults without the touchdown gate, which the
+    shipped data predate. (Measured since the standing footprint was fixed: the gate leaves the
+    expert's walking unchanged, 20 s with random twists, seed 1, l125 ELBO p50 7.2 / max 54.8
+    with it on and off alike.)"""
     return dataclasses.replace(expert_wbc_config(robot), touchdown_min_air_s=None)
 
 
