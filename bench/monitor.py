@@ -7,8 +7,8 @@ WBC + operator + monitor cores), the threshold from ``monitor.json`` beside the 
                             [--seed 1]
 
 Nominal: walking the planner's nominal gait (VAE: swing 0.25 s) with a seed other than the
-calibration's, in place (``--commands none``, how the shipped VAE threshold was calibrated) or
-with the dataset's random twist commands resampled every 5 s (``random``); every start event
+calibration's, in place (``--commands none``) or with the dataset's random twist commands
+resampled every 5 s (``random``; the monitor then uses its moving threshold); every start event
 is a false alarm. Sweep: lateral 0.1 s pushes while walking in place, pushed at ``trials`` gait
 phases; a push counts as detected when the monitor's ``start`` event comes within 50 ms of the
 push's onset in every trial.

@@ -38,7 +38,7 @@ from services.planner import expert_metrics
 from services.recorder.log_tools import load_states, recover
 from shared.keys import Keys
 from shared.messages import GaitParams, decode
-from shared.robots import get_robot, rotation_matrix_from_quat_wxyz
+from shared.robots import feet_world, get_robot, rotation_matrix_from_quat_wxyz
 from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
 from vaeloco.dataset import sample_command
@@ -185,7 +185,7 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
     contact = ep["contact"][:end]
     swings = expert_metrics.swing_durations_s(contact, DT_S)
     stances = expert_metrics.full_stance_durations_s(contact, DT_S)
-    feet = expert_metrics.feet_world(ep["base_pos_world"][:end], ep["base_quat_world"][:end],
+    feet = feet_world(ep["base_pos_world"][:end], ep["base_quat_world"][:end],
                                      ep["foot_pos_base"][:end])
     apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
                                             get_robot(robot).foot_radius_m, DT_S)

@@ -161,6 +161,16 @@ def rotation_matrix_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
+def feet_world(base_pos_world: np.ndarray, base_quat_world: np.ndarray,
+               foot_pos_base: np.ndarray) -> np.ndarray:
+    """(T, 4, 3) foot positions in world from the base poses (T, 3), (T, 4 wxyz) and the feet
+    in the base frame (T, 12) or (T, 4, 3)."""
+    rotation = rotation_matrix_from_quat_wxyz(base_quat_world)  # (T, 3, 3) R_world_base
+    feet_base = np.asarray(foot_pos_base, dtype=float).reshape(len(rotation), 4, 3)
+    return np.asarray(base_pos_world, dtype=float)[:, None, :] + np.einsum(
+        "tij,tfj->tfi", rotation, feet_base)
+
+
 def _foot_sphere_from_urdf(urdf: ET.Element, foot_link: str) -> tuple[np.ndarray, float]:
     """Centre [m] (in the foot link frame) and radius [m] of the sphere collision of a foot link."""
     for link in urdf.iter("link"):

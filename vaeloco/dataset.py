@@ -37,7 +37,7 @@ from services.planner.expert import ExpertPlannerConfig
 from services.planner.expert_loop import ExpertLoop, expert_wbc_config
 from shared import zmp
 from shared.episodes import Episode, EpisodeRecorder
-from shared.robots import get_robot
+from shared.robots import feet_world, get_robot
 
 RATE_HZ = 400.0
 DT_S = 1.0 / RATE_HZ
@@ -146,7 +146,7 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
 def _measure(episode: Episode, job: EpisodeJob) -> dict[str, float]:
     """Gait statistics of an episode, from the recorded states."""
     contact = episode["contact"]
-    feet = expert_metrics.feet_world(episode["base_pos_world"], episode["base_quat_world"],
+    feet = feet_world(episode["base_pos_world"], episode["base_quat_world"],
                                      episode["foot_pos_base"])
     swings = expert_metrics.swing_durations_s(contact, DT_S)
     stances = expert_metrics.full_stance_durations_s(contact, DT_S)
@@ -169,7 +169,7 @@ def _zmp_distances(episode: Episode, robot: str,
     """Signed ZMP-to-support-line distances [m] in planned two-foot stance, per ZMP source."""
     model = get_robot(robot)
     contact = episode["planned_contact"]
-    feet = expert_metrics.feet_world(episode["base_pos_world"], episode["base_quat_world"],
+    feet = feet_world(episode["base_pos_world"], episode["base_quat_world"],
                                      episode["foot_pos_base"])
     args = (episode["base_pos_world"], episode["base_quat_world"], episode["base_twist_base"],
             episode["q"], episode["qd"], RATE_HZ)

@@ -76,7 +76,8 @@ class LaunchPlan:
     planner: str | None = "vae"  # None: no planner, no WBC (the drives hold the freeze pose)
     monitor: bool = True  # the ELBO monitor (with a planner only; the robot never needs it)
     # The monitor's reactive cadence (halve the swing for 1.5 s on a disturbance): off by
-    # default, detect only, since the shipped VAE walks swings of 0.4-0.5 s only.
+    # default, detect only (the constant-cadence demo; the square already walks 150 ms swings,
+    # which halved would leave the operator's 0.1 s minimum).
     monitor_respond: bool = False
     scenario: str | None = "square"  # timed gait requests (services.scenario); None: none
     model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default

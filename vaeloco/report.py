@@ -130,8 +130,7 @@ def summarize_run(run: RunData) -> dict[str, Any]:
             if not measured:  # a value the operator's rate limit only passed through
                 continue
             out["by_commanded_swing"].append({
-                "swing_s": float(value), "measured_swing_median_s":
-                    float(np.median(measured)) if measured else None,
+                "swing_s": float(value), "measured_swing_median_s": float(np.median(measured)),
                 "swings": len(measured),
                 "full_support_median_s": float(np.median(stance)) if stance else None})
         command = np.column_stack([np.nan_to_num(run.gait[n]) for n in ("vx", "vy", "wz")])

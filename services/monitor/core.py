@@ -53,7 +53,8 @@ mode and the monitor uses the one whose swing is nearest the nominal swing (the 
 outside our own override). A mode is also walking in place or moving (calibrated with twist
 commands): turning and walking raise the nominal ELBO further (the VAE at 0.25 s: max 125 in
 place, 771 with the dataset's random twists), so while a twist is commanded the monitor takes
-the nearest moving mode, in place the nearest in-place one (either kind when only one exists).
+the nearest moving mode (and for MOVING_HOLD_S after it), in place the nearest in-place one
+(either kind when only one exists).
 """
 
 from __future__ import annotations
@@ -149,6 +150,10 @@ def load_calibration(model_path: Path) -> dict[str, Any] | None:
 
 
 MOVING_TWIST = 1e-3  # |vx|, |vy| [m/s] or |wz| [rad/s] above this: a twist is commanded
+# Ours: after the twist command goes back to zero the moving threshold stays this long: the
+# encoder window (0.4 s) and the prediction (47.5 ms) still hold the moving gait, and the
+# operator ramps the twist down.
+MOVING_HOLD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -165,11 +170,14 @@ def is_moving(gait: GaitParams) -> bool:
     return max(abs(gait.vx), abs(gait.vy), abs(gait.wz)) > MOVING_TWIST
 
 
-def calibrated_modes(data: dict[str, Any]) -> list[ThresholdMode]:
-    """The walking modes a calibration file holds (moving: calibrated with twist commands)."""
+def calibrated_modes(data: dict[str, Any], robot: str | None = None) -> list[ThresholdMode]:
+    """The walking modes a calibration file holds (moving: calibrated with twist commands); of
+    ``robot`` only, when the file has modes of that robot."""
+    entries = [m for m in data.get("modes", []) if isinstance(m, dict) and "threshold" in m]
+    entries = [m for m in entries if m.get("robot") == robot] or entries
     modes = [ThresholdMode(float(m["walking"]["gait"]["swing_s"]),
                            m["walking"].get("commands", "random") != "none", float(m["threshold"]))
-             for m in data.get("modes", []) if isinstance(m, dict) and "threshold" in m]
+             for m in entries]
     if not modes:
         walking = data.get("walking", {})
         modes = [ThresholdMode(float(walking.get("gait", {}).get("swing_s", 0.5)),
@@ -178,9 +186,10 @@ def calibrated_modes(data: dict[str, Any]) -> list[ThresholdMode]:
     return modes
 
 
-def resolve_threshold(config: MonitorConfig) -> tuple[list[ThresholdMode], str]:
+def resolve_threshold(config: MonitorConfig,
+                      robot: str | None = None) -> tuple[list[ThresholdMode], str]:
     """(the calibrated walking modes, where they came from): the config's threshold for every
-    mode, the calibration file's, or the paper's."""
+    mode, the calibration file's (``robot``'s modes where it has them), or the paper's."""
     if config.threshold is not None:
         return [ThresholdMode(0.0, False, float(config.threshold))], "config"
     data = load_calibration(config.model_path)
@@ -194,7 +203,7 @@ def resolve_threshold(config: MonitorConfig) -> tuple[list[ThresholdMode], str]:
         log.warning("%s was calibrated for another version of %s: recalibrate", source,
                     config.model_path)
         source += " (stale: model changed)"
-    return calibrated_modes(data), source
+    return calibrated_modes(data, robot), source
 
 
 def threshold_for(modes: list[ThresholdMode], swing_s: float, moving: bool = False) -> float:
@@ -251,9 +260,10 @@ class MonitorCore:
         self.config = config or MonitorConfig()
         self.robot = robot
         self.model = model or load_model(self.config.model_path)
-        self.threshold_modes, self.threshold_source = resolve_threshold(self.config)
+        self.threshold_modes, self.threshold_source = resolve_threshold(self.config, robot)
         self.threshold = self.threshold_modes[0].threshold
         self._nominal_moving = False
+        self._moving_until_s = -math.inf  # the moving threshold holds until then
         cfg = self.model.config
         self.horizon = cfg.horizon
         self._row_divisor = {"row": cfg.horizon, "mean": cfg.horizon * cfg.state_dim}.get(
@@ -331,7 +341,9 @@ class MonitorCore:
         self._last_k = state.k
         t_s = float(state.t)
         if t_s >= self._override_until_s + NOMINAL_SETTLE_S or self._nominal_swing_s is None:
-            moving = is_moving(gait)
+            if is_moving(gait):
+                self._moving_until_s = t_s + MOVING_HOLD_S
+            moving = t_s < self._moving_until_s
             if gait.swing_s != self._nominal_swing_s or moving != self._nominal_moving:
                 self.threshold = threshold_for(self.threshold_modes, gait.swing_s, moving)
             self._nominal_swing_s = gait.swing_s

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from shared.robots import rotation_matrix_from_quat_wxyz
-
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     """[start, end) index ranges of the True runs that start and end inside the array."""
@@ -42,16 +40,6 @@ def full_stance_runs(contact: np.ndarray) -> list[tuple[int, int]]:
 def full_stance_durations_s(contact: np.ndarray, dt_s: float) -> np.ndarray:
     """Durations [s] of the complete four-foot stances between swings."""
     return np.array([(b - a) * dt_s for a, b in full_stance_runs(contact)])
-
-
-def feet_world(base_pos_world: np.ndarray, base_quat_world: np.ndarray,
-               foot_pos_base: np.ndarray) -> np.ndarray:
-    """(T, 4, 3) foot sphere centres in world from base pose and feet in the base frame."""
-    out = np.empty((len(base_pos_world), 4, 3))
-    for i, (pos, quat, feet) in enumerate(zip(base_pos_world, base_quat_world, foot_pos_base,
-                                              strict=True)):
-        out[i] = pos + feet.reshape(4, 3) @ rotation_matrix_from_quat_wxyz(quat).T
-    return out
 
 
 def apex_clearances_m(foot_z_world: np.ndarray, contact: np.ndarray, foot_radius_m: float,

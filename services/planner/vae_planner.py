@@ -37,7 +37,7 @@ from shared.features import (
 )
 from shared.latent_phase import LatentPhase
 from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
-from shared.robots import Robot, rotation_matrix_from_quat_wxyz
+from shared.robots import Robot, feet_world
 from shared.vae_filter import LatentLowPass
 from shared.vae_model import VaeModel, load_model
 
@@ -45,8 +45,9 @@ RATE_HZ = 400.0  # f_c (§III-B)
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 # The planner's default: the paper's smallest model that transferred (§V-C), retrained with the
-# per-feature std floors of shared.features; the shipped l125 checkpoint predates those floors
-# and does not walk closed loop (its encoder leaves the data manifold on the first step).
+# per-feature std floors of shared.features. (The shipped l125 predates the floors; with z[d]
+# alone it did not walk closed loop, with the quadrature phase dims it walks too: 14 s in place
+# at swing 0.25 s, measured 0.229 s.)
 DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
 
 
@@ -171,16 +172,14 @@ class VaePlanner:
         base_quat = quat_from_roll_pitch_yaw(dc[:, 3], dc[:, 4], yaw)
         # Feet (for logs and plots; the WBC uses the forward kinematics of q).
         feet_base = rows[:, FEATURE_SLICES["ee"]].reshape(horizon, 4, 3)
-        rotation = rotation_matrix_from_quat_wxyz(base_quat)  # (horizon, 3, 3) R_world_base
-        feet_world = (base_pos[:, None, :] + np.einsum("hij,hfj->hfi", rotation, feet_base)
-                      ).reshape(horizon, 12)
+        foot_pos_world = feet_world(base_pos, base_quat, feet_base).reshape(horizon, 12)
         contact = np.vstack([contacts, np.repeat(contacts[-1:], horizon - contacts.shape[0], 0)])
         self._seq += 1
         return Plan(k=state.k, seq=self._seq, source="vae",
                     swing_reference=self.config.swing_reference,
                     base_pos_world=base_pos, base_quat_world=base_quat,
-                    base_twist_base=twist_base, q=q, qd=qd, foot_pos_world=feet_world,
-                    foot_vel_world=fit.rate(feet_world),
+                    base_twist_base=twist_base, q=q, qd=qd, foot_pos_world=foot_pos_world,
+                    foot_vel_world=fit.rate(foot_pos_world),
                     contact=contact.astype(float), gait=gait)
 
     def _horizon_fit(self, horizon: int) -> HorizonFit:

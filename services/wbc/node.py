@@ -22,8 +22,9 @@ from shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.wbc")
 STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trusting its estimate
-# Lockstep: the sim waits for each command, so a slow tick on a loaded machine is not a fault.
-LOCKSTEP_STATE_TIMEOUT_S = 1.0
+# Lockstep: the sim waits for each command, so a slow tick on a loaded machine is not a fault;
+# longer than the sim's resend of a state whose command did not come (SimNodeConfig, 1 s).
+LOCKSTEP_STATE_TIMEOUT_S = 5.0
 LOCKSTEP_PLAN_WAIT_S = 1.0
 
 

@@ -37,9 +37,16 @@ def test_finds_the_dims_in_quadrature_with_the_drive(model) -> None:
     assert np.all(np.abs(np.abs(phase.lag_rad) - math.pi / 2) < 0.5)  # quadrature
 
 
-def test_amplitude_zero_is_the_orbit_centre(model) -> None:
+def test_the_written_phase_matches_what_the_encoder_finds_in_the_data(model) -> None:
+    """The checkpoint's nominal window (held-out data, the middle of the full support after a
+    pair-B swing: phi = 0 mod 2 pi, where the drive starts) encodes near the phase dims written
+    at phi = 0, far from those at phi = pi (a wrong sign or lag swaps the two)."""
     phase = LatentPhase.from_latent(model.latent)
-    np.testing.assert_allclose(phase.values(1.234, 0.0), phase.centre)
+    mu, _ = model.encode(model.nominal_window)
+    amplitude = model.latent.drive_amplitude
+    at_zero = np.linalg.norm(mu[list(phase.dims)] - phase.values(0.0, amplitude))
+    at_pi = np.linalg.norm(mu[list(phase.dims)] - phase.values(math.pi, amplitude))
+    assert at_zero < 0.6 * at_pi, (at_zero, at_pi)
 
 
 def test_the_predictor_reads_the_swinging_pair_from_the_written_phase(model) -> None:

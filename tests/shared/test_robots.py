@@ -443,3 +443,23 @@ def test_base_and_foot_velocities_agree(name: str, state: CanonicalState) -> Non
         np.testing.assert_allclose(
             foot_vel_fd_world, foot_vel_pin_world, atol=1e-5, err_msg=LEGS[leg_i]
         )
+
+
+def test_rotations_and_feet_in_world_for_a_batch_equal_those_one_at_a_time():
+    from shared.robots import feet_world
+
+    rng = np.random.default_rng(3)
+    quats = rng.normal(size=(7, 4)) * rng.uniform(0.5, 2.0, size=(7, 1))  # not normalised
+    batch = rotation_matrix_from_quat_wxyz(quats)
+    assert batch.shape == (7, 3, 3)
+    for quat, rotation in zip(quats, batch, strict=True):
+        single = rotation_matrix_from_quat_wxyz(quat)
+        np.testing.assert_allclose(rotation, single, atol=1e-12)
+        np.testing.assert_allclose(single @ single.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(single) == pytest.approx(1.0)
+    base_pos = rng.normal(size=(7, 3))
+    feet_base = rng.normal(size=(7, 12))
+    feet = feet_world(base_pos, quats, feet_base)
+    for i in range(7):
+        expected = base_pos[i] + feet_base[i].reshape(4, 3) @ batch[i].T
+        np.testing.assert_allclose(feet[i], expected, atol=1e-12)

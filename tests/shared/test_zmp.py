@@ -7,11 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from services.planner import expert_metrics
 from services.planner.expert_loop import ExpertLoop
 from shared import zmp
 from shared.episodes import EpisodeRecorder
-from shared.robots import get_robot
+from shared.robots import feet_world, get_robot
 
 
 def test_centroidal_zmp_of_static_accelerating_and_rotating_bodies():
@@ -92,7 +91,7 @@ def test_centroidal_zmp_of_a_simulated_walk_is_its_centre_of_pressure():
     robot = get_robot("anymal_b")
     centroidal = zmp.zmp_from_trajectory(robot, ep["base_pos_world"], ep["base_quat_world"],
                                          ep["base_twist_base"], ep["q"], ep["qd"], 400.0)
-    feet = expert_metrics.feet_world(ep["base_pos_world"], ep["base_quat_world"],
+    feet = feet_world(ep["base_pos_world"], ep["base_quat_world"],
                                      ep["foot_pos_base"])
     cop = zmp.center_of_pressure(feet, ep["foot_force_world"])
     walking = np.arange(len(cop)) > 200

@@ -41,12 +41,14 @@ def test_calibration_writes_one_threshold_per_walking_mode_and_the_monitor_uses_
     assert threshold_for(core.threshold_modes, 0.3) == second["threshold"]
 
 
-def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_twist(model_copy):
+def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_twist(tmp_path):
     """A calibration walking in place and one with twist commands at the same swing are two
     modes; the monitor takes the moving one only while a twist is commanded."""
     from services.monitor.walk import WalkConfig, WalkLoop
     from shared.messages import GaitParams
 
+    model_copy = tmp_path / "model.pt"
+    shutil.copy(DEFAULT_MODEL, model_copy)
     in_place = calibrate(minutes=0.05, planner="expert", model_path=model_copy, swing_s=0.4,
                          commands="none", progress=False)
     moving = calibrate(minutes=0.05, planner="expert", model_path=model_copy, swing_s=0.4,
@@ -67,3 +69,12 @@ def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_tw
     loop.step()
     core.step(loop.state, GaitParams(swing_s=0.4, amplitude=1.0, vx=0.3))
     assert core.threshold == moving["threshold"]
+    # Back in place: the moving threshold holds while the window still sees the moving gait.
+    stopped_t = float(loop.state.t)
+    thresholds = []
+    while loop.state.t < stopped_t + 1.5:
+        loop.step()
+        core.step(loop.state, GaitParams(swing_s=0.4, amplitude=1.0))
+        thresholds.append((float(loop.state.t) - stopped_t, core.threshold))
+    assert all(th == moving["threshold"] for t, th in thresholds if t < 0.9)
+    assert thresholds[-1][1] == in_place["threshold"]

@@ -22,7 +22,7 @@ from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 from vaeloco.calibrate import nominal_walk
 
 MODEL = DEFAULT_MODEL
-PUSH_N = 150.0  # lateral, 0.1 s: the bench's smallest detected push is below this
+PUSH_N = 250.0  # lateral, 0.1 s: the bench's smallest push detected within 50 ms in every phase
 PUSH_AT_TICK = 1200  # 3 s: walking, the monitor armed
 
 

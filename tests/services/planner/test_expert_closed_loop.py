@@ -17,7 +17,7 @@ from services.planner import expert_metrics
 from services.planner.expert import ExpertPlannerConfig
 from services.planner.expert_loop import MIN_BASE_HEIGHT_M, ExpertLoop
 from shared.episodes import Episode, EpisodeRecorder
-from shared.robots import get_robot
+from shared.robots import feet_world, get_robot
 from vaeloco.dataset import sample_command
 
 DT = 1 / 400
@@ -36,7 +36,7 @@ class Run:
     @property
     def feet_z(self) -> np.ndarray:
         ep = self.episode
-        feet = expert_metrics.feet_world(ep["base_pos_world"], ep["base_quat_world"],
+        feet = feet_world(ep["base_pos_world"], ep["base_quat_world"],
                                          ep["foot_pos_base"])
         return feet[:, :, 2]
 
