@@ -304,6 +304,7 @@ class MonitorCore:
         self._armed_since_s = None
         self._disturbed = False
         self._quiet_since_s = None
+        self._moving_until_s = -math.inf  # a new window is judged only after the warm-up anyway
 
     # --------------------------------------------------------------------------------------
     def evaluate(self, window_raw: np.ndarray, action: np.ndarray) -> _Pending:
