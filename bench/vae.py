@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -25,11 +24,11 @@ import torch
 from bench.common import percentiles_ms, save
 from shared.blas import set_blas_threads
 from shared.features import AnchorConfig, FeatureStats
+from shared.model_paths import MODELS_DIR
 from shared.runtime import set_scheduling
 from shared.vae import VaeConfig, VaeNet, vae_loss
 from shared.vae_model import NumpyVae, VaeModel, load_model
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 PAPER_SIZES = {"anymal_b_l125_w256": (125, 256), "anymal_b_l6_w128": (6, 128)}
 BACKENDS = ("numpy", "torch")
@@ -128,10 +127,10 @@ def train_step_times(config: VaeConfig, batch: int, repeats: int) -> dict[str, f
 
 def build(name: str) -> tuple[dict[str, VaeModel], np.ndarray, str]:
     """Both backends of a shipped model (untrained if it is missing: same cost) and a window."""
-    path = MODELS / name / "model.pt"
+    path = MODELS_DIR / name / "model.pt"
     if path.exists():
         models = {b: load_model(path, backend=b) for b in BACKENDS}
-        source = str(path.relative_to(MODELS.parent))
+        source = str(path.relative_to(MODELS_DIR.parent))
     else:
         latent, width = PAPER_SIZES[name]
         net = VaeNet(VaeConfig(latent=latent, width=width)).eval()

@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shared.model_paths import MODELS_DIR
 from shared.vae_model import load_model
 from tests.test_train import TINY, synthetic_dataset
 from vaeloco.decode import contact_timing, decode_open_loop
 from vaeloco.model_info import model_info
 from vaeloco.train import train
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 RATE_HZ = 400.0
 DATA_SWING_S = 0.5  # the expert dataset's swing (paper §IV-A)
@@ -73,7 +73,7 @@ def test_contact_timing_on_a_known_schedule() -> None:
 # --- acceptance: the shipped checkpoints ------------------------------------------------------
 
 def shipped(name: str) -> Path:
-    path = MODELS / name / "model.pt"
+    path = MODELS_DIR / name / "model.pt"
     if not path.exists():
         pytest.skip(f"shipped checkpoint {path} is missing (train it: see models/README.md)")
     return path

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from shared.robots import ROBOT_NAMES
 from shared.runtime import configure_logging
 
@@ -309,7 +310,7 @@ def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride:
 
 @main.command()
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-              path_type=Path), default=Path("models/anymal_b_l125_w256/model.pt"),
+              path_type=Path), default=ORIGINAL_MODEL,
               show_default=True)
 @click.option("--swing", "swing_s", type=click.FloatRange(0.05, 1.0), default=0.25,
               show_default=True, help="Swing duration, s.")
@@ -339,7 +340,7 @@ def decode(model_path: Path, swing_s: float, stance_s: float, amplitude: float |
 @click.option("--planner", "planner_mode", type=click.Choice(["vae", "expert"]), default="vae",
               show_default=True, help="Which planner walks.")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-              path_type=Path), default=Path("models/anymal_b_l6_w128/model.pt"),
+              path_type=Path), default=DEFAULT_MODEL,
               show_default=True)
 @click.option("--commands", type=click.Choice(["random", "none"]), default="random",
               show_default=True, help="Twist commands: the dataset's random ones, or none.")
@@ -413,7 +414,7 @@ def experiment_push(robot: str, planner_mode: str, forces: str, trials: int, obs
 @click.option("--swing", "swing_s", type=click.FloatRange(0.1, 0.6), default=None,
               help="Swing duration, s (default: the planner's nominal one).")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-              path_type=Path), default=Path("models/anymal_b_l6_w128/model.pt"),
+              path_type=Path), default=DEFAULT_MODEL,
               show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("runs/experiment_transfer.json"), show_default=True)

@@ -37,18 +37,13 @@ from shared.features import (
 )
 from shared.latent_phase import LatentPhase
 from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
+from shared.model_paths import DEFAULT_MODEL
 from shared.robots import Robot, feet_world
 from shared.vae_filter import LatentLowPass
 from shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-# The planner's default: the paper's smallest model that transferred (§V-C), retrained with the
-# per-feature std floors of shared.features. (The shipped l125 predates the floors; with z[d]
-# alone it did not walk closed loop, with the quadrature phase dims it walks too: 14 s in place
-# at swing 0.25 s, measured 0.229 s.)
-DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from services.planner.vae_planner import MODELS_DIR
 from shared.latent_phase import LatentPhase
+from shared.model_paths import MODELS_DIR
 from shared.vae_latent import PAIR_A, PAIR_B
 from shared.vae_model import load_model
 

@@ -4,17 +4,16 @@ float32 numbers (max abs difference < 1e-5) on the shipped checkpoints and on a 
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
 from shared.features import AnchorConfig, FeatureStats
+from shared.model_paths import MODELS_DIR
 from shared.vae import VaeConfig, VaeNet
 from shared.vae_model import SlidingLayer, VaeModel, load_model
 
-MODELS = Path(__file__).resolve().parents[2] / "models"
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 TOLERANCE = 1e-5  # float32 rounding of sums in another order
 
@@ -59,7 +58,7 @@ def test_random_net_matches_torch() -> None:
 def test_shipped_models_match_torch(name: str) -> None:
     """Held-out-like inputs: the nominal window with noise, its posterior mean, and latents
     along the drive dim as the planner writes them."""
-    path = MODELS / name / "model.pt"
+    path = MODELS_DIR / name / "model.pt"
     if not path.exists():
         pytest.skip(f"{path} missing")
     fast, ref = load_model(path), load_model(path, backend="torch")
@@ -163,7 +162,7 @@ def planner_windows(model: VaeModel, ticks: int, seed: int = 0) -> list[np.ndarr
 def test_shipped_models_stream_like_the_planner_and_match_torch(name: str) -> None:
     """Encoding the planner's sliding windows (one stream per tick parity) gives torch's
     posterior at every tick, and most ticks go through the sliding first layer."""
-    path = MODELS / name / "model.pt"
+    path = MODELS_DIR / name / "model.pt"
     if not path.exists():
         pytest.skip(f"{path} missing")
     fast, ref = load_model(path), load_model(path, backend="torch")
