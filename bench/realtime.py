@@ -189,9 +189,8 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
                                      ep["foot_pos_base"][:end])
     apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
                                             get_robot(robot).foot_radius_m, DT_S)
-    tilt = np.array([np.degrees(np.arccos(np.clip(rotation_matrix_from_quat_wxyz(q)[2, 2],
-                                                  -1.0, 1.0)))
-                     for q in ep["base_quat_world"]])
+    up_z = rotation_matrix_from_quat_wxyz(ep["base_quat_world"])[:, 2, 2]  # base z · world z
+    tilt = np.degrees(np.arccos(np.clip(up_z, -1.0, 1.0)))
     sim_stats = [s for _, s in log[keys.stats("sim")]]
     planner_stats = [s for _, s in log[keys.stats("planner")]]
 
