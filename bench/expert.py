@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import percentiles_ms, pin_to_one_core, save
-from services.planner.expert import ExpertPlannerConfig
-from services.planner.expert_loop import ExpertLoop
-from shared.robots import ROBOT_NAMES
 from vaeloco.dataset import generate_dataset, sample_command
+from vaeloco.services.planner.expert import ExpertPlannerConfig
+from vaeloco.services.planner.expert_loop import ExpertLoop
+from vaeloco.shared.robots import ROBOT_NAMES
 
 
 def bench_loop(robot: str, seconds: float, seed: int = 0,

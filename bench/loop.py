@@ -24,11 +24,11 @@ import numpy as np
 import zenoh
 
 from bench.common import percentiles_ms, save
-from shared.keys import Keys
-from shared.messages import Stats, decode
-from shared.runtime import send_time_ns
-from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Stats, decode
+from vaeloco.shared.runtime import send_time_ns
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
 def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,

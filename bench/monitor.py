@@ -20,10 +20,10 @@ import argparse
 import time
 
 from bench.common import percentiles_ms, save
-from services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore
-from services.monitor.walk import WalkConfig, WalkLoop
 from vaeloco.calibrate import nominal_walk, summary
 from vaeloco.experiment import push_trial
+from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore
+from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
 
 
 def bench_nominal(planner: str, minutes: float, seed: int, commands: str) -> dict:

@@ -34,15 +34,15 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from bench.common import save
-from services.planner import expert_metrics
-from services.recorder.log_tools import load_states, recover
-from shared.keys import Keys
-from shared.messages import GaitParams, decode
-from shared.robots import feet_world, get_robot, rotation_matrix_from_quat_wxyz
-from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
 from vaeloco.dataset import sample_command
 from vaeloco.launcher import scenario_amplitude
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.recorder.log_tools import load_states, recover
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import GaitParams, decode
+from vaeloco.shared.robots import feet_world, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 DT_S = 1.0 / 400.0
 SETTLE_S = 1.0  # the issue's: tracking error from 1 s after each command

@@ -21,11 +21,11 @@ import zenoh
 from mcap.reader import make_reader
 
 from bench.common import save
-from services.sim.core import SimCore
-from shared.keys import Keys
-from shared.messages import encode
-from shared.zenoh_settings import ZenohSettings
 from tests.helpers import loopback_system, wait_alive
+from vaeloco.services.sim.core import SimCore
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import encode
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
 def publish_at(pub: zenoh.Publisher, payloads: list[bytes], rate_hz: float) -> float:

@@ -12,9 +12,9 @@ import mujoco
 import numpy as np
 
 from bench.common import percentiles_ms, pin_to_one_core, save
-from services.sim.core import SimConfig, SimCore
-from shared.messages import JointCommand, encode
-from shared.robots import ROBOT_NAMES
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.shared.messages import JointCommand, encode
+from vaeloco.shared.robots import ROBOT_NAMES
 
 
 def bench_robot(robot: str, seconds: float) -> dict:

@@ -22,12 +22,12 @@ import numpy as np
 import torch
 
 from bench.common import percentiles_ms, save
-from shared.blas import set_blas_threads
-from shared.features import AnchorConfig, FeatureStats
-from shared.model_paths import MODELS_DIR
-from shared.runtime import set_scheduling
-from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_model import NumpyVae, VaeModel, load_model
+from vaeloco.shared.blas import set_blas_threads
+from vaeloco.shared.features import AnchorConfig, FeatureStats
+from vaeloco.shared.model_paths import MODELS_DIR
+from vaeloco.shared.runtime import set_scheduling
+from vaeloco.shared.vae import VaeConfig, VaeNet, vae_loss
+from vaeloco.shared.vae_model import NumpyVae, VaeModel, load_model
 
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 PAPER_SIZES = {"anymal_b_l125_w256": (125, 256), "anymal_b_l6_w128": (6, 128)}

@@ -34,12 +34,12 @@ if __package__ in (None, ""):  # run as a script: python bench/wbc.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import percentiles_ms, pin_to_one_core, save
-from services.planner.stand import StandPlanner, StandPlannerConfig
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import FORMULATIONS, WbcConfig
-from services.wbc.core import WbcCore
-from shared.messages import Plan, RobotState
-from shared.robots import LEGS, ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import FORMULATIONS, WbcConfig
+from vaeloco.services.wbc.core import WbcCore
+from vaeloco.shared.messages import Plan, RobotState
+from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
 
 TICKS_PER_S = 400
 SWAY = StandPlannerConfig(sway_lateral_m=0.05, sway_yaw_rad=math.radians(10.0),

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from shared.messages import RobotState
+from vaeloco.shared.messages import RobotState
 
 STATE_ARRAYS = tuple(name for name, spec in RobotState.field_specs().items()
                      if spec.kind == "array")

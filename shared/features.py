@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from shared.robots import CANONICAL_JOINT_NAMES, LEGS, ROBOT_SPECS
+from vaeloco.shared.robots import CANONICAL_JOINT_NAMES, LEGS, ROBOT_SPECS
 
 CONTROL_RATE_HZ = 400.0  # f_c (§III)
 N_STATES = 80  # N (§IV-B)

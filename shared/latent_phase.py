@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared.vae_model import LatentInfo
+from vaeloco.shared.vae_model import LatentInfo
 
 MIN_AMPLITUDE_FRACTION = 0.25  # a phase dim oscillates with >= this x the strongest other dim
 

@@ -8,7 +8,7 @@ one, that it lies in range. Anything else raises :class:`MessageError` with a re
 act on.
 
 Units are SI; legs are ordered LF, RF, LH, RH, joints HAA, HFE, KFE per leg (the canonical order of
-``shared.robots``).
+``vaeloco.shared.robots``).
 """
 
 from __future__ import annotations

@@ -1,13 +1,16 @@
-"""Where the shipped VAE checkpoints live: the repository's ``models/`` folder."""
+"""Where the shipped VAE checkpoints live: the package data ``vaeloco.models`` (the repository's
+``models/`` folder), found through :mod:`importlib.resources` so that an installed wheel, an
+editable install and the Docker image all load the same files from any working directory."""
 
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+MODELS_DIR = Path(str(files("vaeloco.models")))
 # The planner's and the monitor's default: the paper's smallest model that transferred (§V-C),
-# retrained with the per-feature std floors of shared.features. (The shipped l125 predates the
-# floors; with z[d] alone it did not walk closed loop, with the quadrature phase dims it walks
+# retrained with the per-feature std floors of vaeloco.shared.features. (The shipped l125 predates
+# the floors; with z[d] alone it did not walk closed loop, with the quadrature phase dims it walks
 # too: 14 s in place at swing 0.25 s, measured 0.229 s.)
 DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
 ORIGINAL_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"  # the paper's size (Table I "O")

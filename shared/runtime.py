@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from shared.blas import set_blas_threads
-from shared.keys import Keys
-from shared.messages import Error, M, Message, MessageError, Stats, decode, encode
-from shared.zenoh_settings import ZenohSettings
+from vaeloco.shared.blas import set_blas_threads
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Error, M, Message, MessageError, Stats, decode, encode
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 log = logging.getLogger("vaeloco")
 

@@ -54,9 +54,9 @@ import dataclasses
 import numpy as np
 import torch
 
-from shared.features import CONTROL_RATE_HZ
-from shared.vae import VaeNet
-from shared.vae_model import LatentInfo
+from vaeloco.shared.features import CONTROL_RATE_HZ
+from vaeloco.shared.vae import VaeNet
+from vaeloco.shared.vae_model import LatentInfo
 
 PAIR_A = (0, 3)  # LF, RH
 PAIR_B = (1, 2)  # RF, LH

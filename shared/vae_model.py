@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from shared.blas import set_blas_threads
-from shared.drive_signal import DriveCalibration
-from shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
-from shared.vae import ACTION_DIM, FEET, LOGVAR_MAX, LOGVAR_MIN, VaeConfig, VaeNet
+from vaeloco.shared.blas import set_blas_threads
+from vaeloco.shared.drive_signal import DriveCalibration
+from vaeloco.shared.features import FEATURE_NAMES, FEATURE_SLICES, AnchorConfig, FeatureStats
+from vaeloco.shared.vae import ACTION_DIM, FEET, LOGVAR_MAX, LOGVAR_MIN, VaeConfig, VaeNet
 
 CHECKPOINT_FORMAT = "vaeloco.vae/1"
 SIGMOID_CLIP = 80.0  # |logit| beyond which float32 sigmoid is 0 / 1 to rounding (no overflow)
@@ -426,7 +426,7 @@ class VaeModel:
 
     # conveniences in feature units -------------------------------------------------------------
     def encode_raw(self, window_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """X_k in feature units (what :class:`shared.features.FeatureBuffer` gives)."""
+        """X_k in feature units (what :class:`vaeloco.shared.features.FeatureBuffer` gives)."""
         if self.fast is not None:
             return self.fast.encode_raw(window_raw, self._mean32, self._std32)
         return self.encode((np.asarray(window_raw, dtype=np.float32) - self._mean32)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from shared.robots import Robot
+from vaeloco.shared.robots import Robot
 
 GRAVITY_MPS2 = 9.81
 DIAGONAL_PAIRS = ((0, 3), (1, 2))  # (LF, RH), (RF, LH), canonical leg indices

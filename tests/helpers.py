@@ -15,9 +15,9 @@ import msgpack
 import numpy as np
 import zenoh
 
-from shared.messages import ANY, Message, to_map
-from shared.zenoh_settings import ZenohSettings
 from vaeloco.launcher import free_port, wait_for_port
+from vaeloco.shared.messages import ANY, Message, to_map
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
 def valid_message(cls: type[Message], rng: np.random.Generator, horizon: int = 5) -> Message:

@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from services.planner.expert_loop import ExpertLoop
-from shared.episodes import STATE_ARRAYS, Episode
 from vaeloco.dataset import COMMAND_RANGES, dataset_info, episode_seed, generate_dataset
+from vaeloco.services.planner.expert_loop import ExpertLoop
+from vaeloco.shared.episodes import STATE_ARRAYS, Episode
 
 EXACT = ("k", "t", "command_twist", "planned_contact", "gait", "contact")
 

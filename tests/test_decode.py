@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.model_paths import MODELS_DIR
-from shared.vae_model import load_model
 from tests.test_train import TINY, synthetic_dataset
 from vaeloco.decode import contact_timing, decode_open_loop
 from vaeloco.model_info import model_info
+from vaeloco.shared.model_paths import MODELS_DIR
+from vaeloco.shared.vae_model import load_model
 from vaeloco.train import train
 
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")

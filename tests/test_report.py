@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from services.planner import expert_metrics
-from services.planner.vae_loop import VaeLoop
-from services.recorder.mcap_log import McapLogWriter
-from shared.keys import Keys
-from shared.messages import encode
 from vaeloco.cli import main
 from vaeloco.report import load_run, report
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco.services.recorder.mcap_log import McapLogWriter
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import encode
 
 SECONDS = 6.0
 

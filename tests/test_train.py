@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from shared.vae_model import load_model
 from tests.shared.test_features import synthetic_trot_episode
+from vaeloco.shared.vae_model import load_model
 from vaeloco.train import refresh_latent, split_names, train
 
 TINY = {"latent": 4, "width": 32, "n_states": 8, "stride": 2, "batch": 64}
@@ -82,3 +82,17 @@ def test_resume_continues_step_count_and_rng(dataset: Path, tmp_path) -> None:
     # no resume: starts again from step 0
     train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", resume=False, **common)
     assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50]
+
+
+def test_state_lives_with_the_run_and_milestones_are_kept(dataset: Path, tmp_path) -> None:
+    out = tmp_path / "run"
+    train(dataset, out, steps=150, eval_every=50, checkpoint_every=100, milestones=(50,),
+          seed=1, progress=False, **TINY)
+    state = torch.load(out / "state.pt", weights_only=False)  # beside the model by default
+    assert state["step"] == 150 and state["contact_target"] == "measured"
+    kept = out / "milestones" / "step_0000050"
+    assert json.loads((kept / "card.json").read_text())["steps"] == 50
+    assert load_model(kept / "model.pt").config.latent == 4
+    final = load_model(out / "model.pt").net.state_dict()
+    early = load_model(kept / "model.pt").net.state_dict()
+    assert any(not torch.equal(final[k], early[k]) for k in final)  # a copy of step 50, not 150

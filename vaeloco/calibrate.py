@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from services.monitor.core import (
+from vaeloco.dataset import COMMAND_RANGES
+from vaeloco.services.monitor.core import (
     CALIBRATION_FORMAT,
     DEFAULT_MODEL,
     PAPER_THRESHOLD,
@@ -34,8 +35,7 @@ from services.monitor.core import (
     calibration_path,
     file_sha256,
 )
-from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
-from vaeloco.dataset import COMMAND_RANGES
+from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 
 NO_THRESHOLD = 1e12  # what the monitor compares with while calibrating (never crossed)
 PERCENTILES = (50, 90, 99, 99.9)

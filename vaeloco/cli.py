@@ -8,9 +8,9 @@ from pathlib import Path
 
 import click
 
-from shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
-from shared.robots import ROBOT_NAMES
-from shared.runtime import configure_logging
+from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
+from vaeloco.shared.robots import ROBOT_NAMES
+from vaeloco.shared.runtime import configure_logging
 
 RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario")
 PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
@@ -83,8 +83,8 @@ def router(listen: str) -> None:
 
     import zenoh
 
-    from shared.runtime import log
-    from shared.zenoh_settings import router_settings
+    from vaeloco.shared.runtime import log
+    from vaeloco.shared.zenoh_settings import router_settings
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -144,7 +144,7 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
     """Run one service alone (what each compose container runs)."""
     import os
 
-    from shared.zenoh_settings import ENV_CONNECT, ENV_LISTEN, ENV_MODE
+    from vaeloco.shared.zenoh_settings import ENV_CONNECT, ENV_LISTEN, ENV_MODE
 
     # The flags become the environment the service's runtime reads (flags win over it).
     for env, value in ((ENV_MODE, zenoh_mode), (ENV_CONNECT, connect), (ENV_LISTEN, listen)):
@@ -153,38 +153,38 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
     if service == "sim":
         if not 0.0 < friction <= 5.0:
             raise click.BadParameter("must be in (0, 5]", param_hint="--friction")
-        from services.sim.node import main as sim_main
+        from vaeloco.services.sim.node import main as sim_main
 
         sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed)
     elif service == "planner":
-        from services.planner.node import main as planner_main
-        from services.planner.stand import StandPlannerConfig
+        from vaeloco.services.planner.node import main as planner_main
+        from vaeloco.services.planner.stand import StandPlannerConfig
 
         planner_main(robot, planner_mode, StandPlannerConfig(
             sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
             lift_leg=lift_leg), model_path=None if model_path is None else str(model_path))
     elif service == "scenario":
-        from services.scenario.core import scenario_steps
-        from services.scenario.node import main as scenario_main
         from vaeloco.launcher import scenario_amplitude
+        from vaeloco.services.scenario.core import scenario_steps
+        from vaeloco.services.scenario.node import main as scenario_main
 
         scenario_main(robot, scenario_steps(scenario_name, scenario_amplitude(model_path)))
     elif service == "wbc":
-        from services.wbc.node import main as wbc_main
+        from vaeloco.services.wbc.node import main as wbc_main
 
         wbc_main(robot, lockstep=lockstep)
     elif service == "monitor":
-        from services.monitor.core import MonitorConfig
-        from services.monitor.node import main as monitor_main
+        from vaeloco.services.monitor.core import MonitorConfig
+        from vaeloco.services.monitor.node import main as monitor_main
 
         model = {} if monitor_model is None else {"model_path": monitor_model}
         monitor_main(robot, MonitorConfig(threshold=threshold, respond=not no_respond, **model))
     elif service == "operator":
-        from services.operator.node import main as operator_main
+        from vaeloco.services.operator.node import main as operator_main
 
         operator_main(robot)
     elif service == "recorder":
-        from services.recorder.node import main as recorder_main
+        from vaeloco.services.recorder.node import main as recorder_main
 
         recorder_main(robot, out_dir, file_name)
 
@@ -199,7 +199,7 @@ def log() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def log_info(path: Path, as_json: bool) -> None:
     """Channels, message counts, rates and sequence gaps of a log."""
-    from services.recorder.log_tools import format_summary, summarize, summary_json
+    from vaeloco.services.recorder.log_tools import format_summary, summarize, summary_json
 
     try:
         summaries = summarize(path)
@@ -214,7 +214,7 @@ def log_info(path: Path, as_json: bool) -> None:
 @click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
 def log_recover(src: Path, dst: Path) -> None:
     """Rewrite every complete record of a truncated log into a finished file."""
-    from services.recorder.log_tools import recover
+    from vaeloco.services.recorder.log_tools import recover
 
     if src.resolve() == dst.resolve():
         raise click.BadParameter("must differ from SRC", param_hint="DST")
@@ -283,28 +283,38 @@ def dataset_info_command(path: Path) -> None:
 @click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
               required=True, help="Dataset folder (episode_*.npz).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Model folder, e.g. models/anymal_b_l125_w256.")
+              help="Run folder, e.g. training/anymal_b_l125_w256 (model, card, state, milestones).")
 @click.option("--latent", type=click.IntRange(1, 512), default=125, show_default=True)
 @click.option("--width", type=click.IntRange(8, 2048), default=256, show_default=True)
 @click.option("--n-states", type=click.IntRange(2, 400), default=80, show_default=True,
               help="Encoder window length N.")
 @click.option("--stride", type=click.IntRange(1, 8), default=2, show_default=True,
               help="r = f_c / f_enc (2: 200 Hz).")
-@click.option("--steps", type=click.IntRange(1), default=100_000, show_default=True,
-              help="Total gradient steps (a resumed run continues up to this).")
+@click.option("--steps", type=click.IntRange(1), default=1_000_000, show_default=True,
+              help="Total gradient steps (paper §IV-B: 1e6); a resumed run continues up to this.")
 @click.option("--batch", type=click.IntRange(1), default=256, show_default=True)
 @click.option("--detach-bce", is_flag=True, help="Stop the BCE gradient at z (paper §V-B).")
+@click.option("--contact-target", type=click.Choice(["measured", "planned"]), default="measured",
+              show_default=True,
+              help="BCE target: the contacts the robot measured (paper §III) or the expert's plan.")
+@click.option("--checkpoint-every", type=click.IntRange(1000), default=5000, show_default=True,
+              help="Steps between checkpoints of the model and the resumable state.")
+@click.option("--threads", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="torch CPU threads.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--no-resume", is_flag=True, help="Start over even if a checkpoint exists.")
 @click.option("--device", default="auto", show_default=True, help="auto, cpu or cuda.")
 def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride: int, steps: int,
-          batch: int, detach_bce: bool, seed: int, no_resume: bool, device: str) -> None:
-    """Train (or resume) the VAE on an expert dataset."""
+          batch: int, detach_bce: bool, contact_target: str, checkpoint_every: int, threads: int,
+          seed: int, no_resume: bool, device: str) -> None:
+    """Train (or resume) the VAE on an expert dataset; OUT holds the model, its card, metrics,
+    the resumable state and the milestones (20k, 100k, 300k, 1e6 steps)."""
     from vaeloco.train import train as train_vae
 
     path = train_vae(data, out, latent=latent, width=width, n_states=n_states, stride=stride,
-                     steps=steps, batch=batch, detach_bce=detach_bce, seed=seed,
-                     resume=not no_resume, device=device)
+                     steps=steps, batch=batch, detach_bce=detach_bce,
+                     contact_target=contact_target, checkpoint_every=checkpoint_every,
+                     threads=threads, seed=seed, resume=not no_resume, device=device)
     click.echo(f"model: {path}")
 
 
@@ -487,8 +497,8 @@ def gait() -> None:
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
 def gait_set(robot: str, connect: str, **fields: float | None) -> None:
     """Send a partial update (only the options given), e.g. --swing 0.2 --vx 0.3."""
-    from shared.keys import Keys
-    from shared.messages import GaitParams, MessageError, decode_patch
+    from vaeloco.shared.keys import Keys
+    from vaeloco.shared.messages import GaitParams, MessageError, decode_patch
 
     update = {name: value for name, value in fields.items() if value is not None}
     payload = json.dumps(update).encode()
@@ -506,8 +516,8 @@ def gait_set(robot: str, connect: str, **fields: float | None) -> None:
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
 def gait_get(robot: str, connect: str) -> None:
     """Print the effective gait parameters (a query to the operator)."""
-    from shared.keys import Keys
-    from shared.messages import GaitParams, decode, to_json_obj
+    from vaeloco.shared.keys import Keys
+    from vaeloco.shared.messages import GaitParams, decode, to_json_obj
 
     with _session(connect) as session:
         replies = [r for r in session.get(Keys(robot).gait, timeout=2.0) if r.ok is not None]
@@ -521,15 +531,15 @@ def _session(connect: str):
 
     import zenoh
 
-    from shared.zenoh_settings import ZenohSettings
+    from vaeloco.shared.zenoh_settings import ZenohSettings
 
     settings = ZenohSettings(mode="client", connect=(connect,), listen=())
     return contextlib.closing(zenoh.open(settings.to_config()))
 
 
 def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
-    from shared.keys import Keys
-    from shared.messages import MessageError, Push, Reset, encode, from_map
+    from vaeloco.shared.keys import Keys
+    from vaeloco.shared.messages import MessageError, Push, Reset, encode, from_map
 
     cls = {"push": Push, "reset": Reset}[topic]
     try:

@@ -2,7 +2,7 @@
 commands, recorded as episodes.
 
 Each worker process composes SimCore + ExpertPlanner + WbcCore in lockstep (no Zenoh; see
-``services.planner.expert_loop``). An episode starts from the standing pose and lasts
+``vaeloco.services.planner.expert_loop``). An episode starts from the standing pose and lasts
 ``episode_s``; every ``resample_s`` the twist command is drawn uniformly from COMMAND_RANGES
 (base frame). Each tick records the RobotState the tick started from, the command in effect
 (``command_twist``), the planner's contact for that tick (``planned_contact``) and the gait
@@ -13,7 +13,7 @@ arrays whatever the number of workers.
 
 ``dataset.json`` (the card) holds the parameters, per-episode seeds and summaries, counts, the
 dropped episodes, the distribution of the ZMP's signed distance to the support line in two-foot
-stance (paper Sec. V-F; ``shared.zmp``) and the generation speed.
+stance (paper Sec. V-F; ``vaeloco.shared.zmp``) and the generation speed.
 """
 
 from __future__ import annotations
@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from services.planner import expert_metrics
-from services.planner.expert import ExpertPlannerConfig
-from services.planner.expert_loop import ExpertLoop, expert_wbc_config
-from shared import zmp
-from shared.episodes import Episode, EpisodeRecorder
-from shared.robots import feet_world, get_robot
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.expert import ExpertPlannerConfig
+from vaeloco.services.planner.expert_loop import ExpertLoop, expert_wbc_config
+from vaeloco.shared import zmp
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
+from vaeloco.shared.robots import feet_world, get_robot
 
 RATE_HZ = 400.0
 DT_S = 1.0 / RATE_HZ

@@ -1,6 +1,6 @@
 """Open-loop gait decoding (paper §III-A, Fig. 3): drive signal -> z[d] -> decoder.
 
-Each tick the drive signal (``shared.drive_signal``) is written into the drive dimension,
+Each tick the drive signal (``vaeloco.shared.drive_signal``) is written into the drive dimension,
 z[d] = offset + sign * A sin^3(phi); the decoder's first row (the current state) gives that
 tick's joint angles and the predictor's first row its feet-in-contact probabilities. The drive
 signal uses the checkpoint's calibration (``LatentInfo.drive_calibration``: the phase rate and
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from shared.drive_signal import CONTROL_RATE_HZ, DriveSignal
-from shared.features import FEATURE_SLICES, window_offsets
-from shared.vae_filter import LatentLowPass
-from shared.vae_latent import PAIR_A, PAIR_B, segments
-from shared.vae_model import VaeModel, load_model
+from vaeloco.shared.drive_signal import CONTROL_RATE_HZ, DriveSignal
+from vaeloco.shared.features import FEATURE_SLICES, window_offsets
+from vaeloco.shared.vae_filter import LatentLowPass
+from vaeloco.shared.vae_latent import PAIR_A, PAIR_B, segments
+from vaeloco.shared.vae_model import VaeModel, load_model
 
 
 @dataclass

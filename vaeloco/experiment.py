@@ -1,5 +1,5 @@
 """The monitor's experiments (paper §V-H, §V-I), in one process, lockstep
-(:class:`services.monitor.walk.WalkLoop`: sim, planner, WBC, operator and monitor cores).
+(:class:`vaeloco.services.monitor.walk.WalkLoop`: sim, planner, WBC, operator and monitor cores).
 
 ``push``: the range of rejectable pushes. The robot walks in place at a constant swing duration,
 is pushed sideways (world y) for 0.1 s, and survives if it has not fallen ``observe_s`` after
@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from services.monitor.core import DEFAULT_MODEL, MonitorConfig
-from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
+from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig
+from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 
 PUSH_DURATION_S = 0.1  # the issue's 0.1 s pushes
 DETECTION_WINDOW_S = 0.05  # the issue's "detected within 50 ms of its start"

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import zenoh
 
-from services.recorder.node import run_file_name
-from shared.keys import Keys
-from shared.zenoh_settings import ZenohSettings
+from vaeloco.services.recorder.node import run_file_name
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.zenoh_settings import ZenohSettings
 
 STOP_TIMEOUT_S = 10.0
 RECORDER_STOP_TIMEOUT_S = 300.0  # it writes out its whole backlog first: nothing is lost
@@ -79,7 +79,7 @@ class LaunchPlan:
     # default, detect only (the constant-cadence demo; the square already walks 150 ms swings,
     # which halved would leave the operator's 0.1 s minimum).
     monitor_respond: bool = False
-    scenario: str | None = "square"  # timed gait requests (services.scenario); None: none
+    scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
     model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
@@ -179,8 +179,8 @@ class Launcher:
 
 def scenario_amplitude(model_path: Path | None = None) -> float:
     """The drive amplitude a scenario walks with: the one the VAE found in its training data."""
-    from services.planner.vae_planner import DEFAULT_MODEL
-    from shared.vae_model import load_model
+    from vaeloco.services.planner.vae_planner import DEFAULT_MODEL
+    from vaeloco.shared.vae_model import load_model
 
     latent = load_model(model_path or DEFAULT_MODEL).latent
     if latent is None:
@@ -197,8 +197,8 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
     """
     if duration_s is None and scenario is not None:
-        from services.scenario.core import duration_s as scenario_duration_s
-        from services.scenario.core import scenario_steps
+        from vaeloco.services.scenario.core import duration_s as scenario_duration_s
+        from vaeloco.services.scenario.core import scenario_steps
 
         duration_s = scenario_duration_s(scenario_steps(scenario, 1.0))
     if port == 0:

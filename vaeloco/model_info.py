@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from shared.vae_model import load_model
+from vaeloco.shared.vae_model import load_model
 
 
 def model_info(path: Path) -> str:

@@ -31,10 +31,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 
-from services.planner import expert_metrics  # noqa: E402
-from services.recorder.log_tools import load_states  # noqa: E402
-from shared.keys import Keys  # noqa: E402
-from shared.robots import LEGS  # noqa: E402
+from vaeloco.services.planner import expert_metrics  # noqa: E402
+from vaeloco.services.recorder.log_tools import load_states  # noqa: E402
+from vaeloco.shared.keys import Keys  # noqa: E402
+from vaeloco.shared.robots import LEGS  # noqa: E402
 
 DT_S = 1.0 / 400.0
 GAIT_FIELDS = ("swing_s", "stance_s", "amplitude", "vx", "vy", "wz")
@@ -45,7 +45,7 @@ class RunData:
     """A run's measured states, its effective gait per state, and the planner's latent."""
 
     robot: str
-    states: Any  # shared.episodes.Episode
+    states: Any  # vaeloco.shared.episodes.Episode
     gait: dict[str, np.ndarray]  # field -> (T,) effective value at each state
     latent_t_s: np.ndarray  # (L,) robot time of each latent sample
     latent_drive: np.ndarray  # (L,) z[drive_dim]

@@ -1,29 +1,32 @@
 """Training the VAE on the expert dataset (paper §III, §IV-B): ``train(data=..., out=...)``.
 
 Data: every ``episode_*.npz`` in ``data`` (episodes whose meta says ``fell`` are skipped). The
-features of each episode are computed once (:func:`shared.features.episode_features`),
+features of each episode are computed once (:func:`vaeloco.shared.features.episode_features`),
 standardised with the training episodes' statistics and concatenated; a training sample is an
 (episode, k) pair drawn uniformly over all valid k (full N-row history behind k, 20 rows ahead):
 window = X_k, action = the commanded twist at k, targets = rows k..k+19, contacts = the feet in
-contact at k, k+1, k+2: the expert's *planned* contact schedule (``planned_contact``, what the
-controller is asked to do; the predictor's output plays that role, §III) unless
-``contact_target="measured"`` (the ``contact`` the robot measured).
+contact at k, k+1, k+2 as the robot *measured* them (``contact``; paper §III: the recorded
+contact states), or with ``contact_target="planned"`` the expert's planned schedule
+(``planned_contact``, what the controller was asked to do; our earlier choice, kept to compare).
 
 Held out: every 10th episode in sorted order (positions 9, 19, ...; at least one), so the split
 stays put when the dataset grows (a resumed run keeps its split and assigns episodes added since
 by the same rule). Statistics, split and RNG live in the training state, so a
 resumed run continues exactly (step count, optimiser, both generators, wall time).
 
-Files: ``out/model.pt`` (the shipped checkpoint, rewritten at every checkpoint), ``out/card.json``
-and ``out/card.md`` (model card), ``out/metrics.jsonl`` (one line per evaluation);
-``work_dir/state.pt`` (resumable training state with the optimiser; default
-``runs/train/<out name>``, not in git).
+Files, all in ``out`` so that a run's folder is the whole run: ``model.pt`` (the checkpoint,
+rewritten at every checkpoint), ``card.json`` and ``card.md`` (model card), ``metrics.jsonl`` (one
+line per evaluation), ``state.pt`` (the resumable training state with the optimiser, replaced
+atomically at every checkpoint: an interruption loses at most one checkpoint interval) and
+``milestones/step_<N>/`` (checkpoint and card kept at the paper-budget milestones
+:data:`MILESTONES`). The state is small (≈ 20 MB for 125/256), so it can be kept with the run.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -35,8 +38,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from shared.episodes import Episode
-from shared.features import (
+from vaeloco.shared.episodes import Episode
+from vaeloco.shared.features import (
     AnchorConfig,
     FeatureStats,
     encoder_windows,
@@ -44,12 +47,15 @@ from shared.features import (
     torque_limit_nm,
     window_offsets,
 )
-from shared.vae import VaeConfig, VaeNet, vae_loss
-from shared.vae_latent import calibrate_drive, centre_offset, find_latent_dims, posterior
-from shared.vae_model import LatentInfo, save_checkpoint
+from vaeloco.shared.vae import VaeConfig, VaeNet, vae_loss
+from vaeloco.shared.vae_latent import calibrate_drive, centre_offset, find_latent_dims, posterior
+from vaeloco.shared.vae_model import LatentInfo, save_checkpoint
 
 VAL_EVERY = 10  # every 10th episode is held out (10 %)
 VAL_WINDOWS = 4096  # fixed held-out sample for the metrics
+PAPER_STEPS = 1_000_000  # paper §IV-B: 1e6 training steps
+MILESTONES = (20_000, 100_000, 300_000, 1_000_000)  # checkpoints kept on the way to the budget
+STATE_NAME = "state.pt"
 
 
 @dataclass
@@ -235,23 +241,26 @@ def write_card(out: Path, card: dict[str, Any]) -> None:
                 f"of the dataset amplitude is outside that band for "
                 f"{latent.get('swing_fraction_a', float('nan')):.3f} / "
                 f"{latent.get('swing_fraction_b', float('nan')):.3f} of each half-cycle, which "
-                f"the calibrated drive mapping (shared.drive_signal) compensates")
+                f"the calibrated drive mapping (vaeloco.shared.drive_signal) compensates")
     lines += ["", f"Written {card['updated']}. Metrics per evaluation: `metrics.jsonl`.", ""]
     (out / "card.md").write_text("\n".join(lines))
 
 
 def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_states: int = 80,
-          stride: int = 2, steps: int = 100_000, batch: int = 256, lr: float = 1e-3,
+          stride: int = 2, steps: int = PAPER_STEPS, batch: int = 256, lr: float = 1e-3,
           beta: float = 1.0, gamma: float = 0.5, detach_bce: bool = False,
           mse_reduction: str = "row", bce_reduction: str = "sum", seed: int = 0,
           resume: bool = True, eval_every: int = 1000, checkpoint_every: int = 5000,
-          contact_target: str = "planned", grad_clip: float | None = 100.0,
+          contact_target: str = "measured", grad_clip: float | None = 100.0,
           device: str = "auto", threads: int | None = 1,
           work_dir: Path | None = None, name: str | None = None,
-          progress: bool = True) -> Path:
+          milestones: tuple[int, ...] = MILESTONES, progress: bool = True) -> Path:
     """Train (or resume) a VAE; returns the path of the shipped checkpoint ``out/model.pt``.
 
     ``steps`` is the total: a resumed run continues from its saved step up to it.
+    ``work_dir``: where the resumable state lives (default ``out``).
+    ``threads``: torch CPU threads (1: one core, so training can run beside the robot).
+    ``milestones``: steps whose checkpoint is also kept in ``out/milestones/step_<N>/``.
     ``grad_clip``: gradient-norm clipping (ours, a guard against rare spikes; None = off). An
     evaluation whose held-out loss is not finite or over 100 x the best one stops the run before
     it overwrites the last good checkpoint.
@@ -260,10 +269,10 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         torch.set_num_threads(threads)
     data, out = Path(data), Path(out)
     name = name or out.name
-    work_dir = Path(work_dir) if work_dir is not None else Path("runs") / "train" / name
+    work_dir = Path(work_dir) if work_dir is not None else out
     out.mkdir(parents=True, exist_ok=True)
     work_dir.mkdir(parents=True, exist_ok=True)
-    state_path = work_dir / "state.pt"
+    state_path = work_dir / STATE_NAME
     dev = pick_device(device)
     config = VaeConfig(latent=latent, width=width, n_states=n_states, stride=stride, beta=beta,
                        gamma=gamma, detach_bce=detach_bce, mse_reduction=mse_reduction,
@@ -352,6 +361,11 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
                 "updated": datetime.now(UTC).isoformat(timespec="seconds")}
         save_checkpoint(out / "model.pt", net, stats, anchor, info, card, nominal_window)
         write_card(out, card)
+        if step in milestones:
+            keep = out / "milestones" / f"step_{step:07d}"
+            keep.mkdir(parents=True, exist_ok=True)
+            for file_name in ("model.pt", "card.json", "card.md"):
+                shutil.copy2(out / file_name, keep / file_name)
 
     net.train()
     best_val = evaluate(net, val_set, val_rows)["val_total"] if state is not None else math.inf
@@ -399,7 +413,7 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
                             val_mse=f"{last_val['val_mse_per_element']:.4f}",
                             acc=f"{last_val['val_contact_accuracy']:.3f}")
             sums, count = {}, 0
-            if step % checkpoint_every == 0 or step == steps:
+            if step % checkpoint_every == 0 or step == steps or step in milestones:
                 save(step == steps, last_train, last_val)
                 tick = time.perf_counter()
     bar.close()
@@ -425,7 +439,7 @@ def card_latent(info: LatentInfo | None) -> dict[str, Any] | None:
 def calibrate_checkpoint(model_path: Path) -> LatentInfo:
     """Add the drive calibration (:func:`shared.vae_latent.calibrate_drive`) to a checkpoint's
     latent info and card; weights, statistics and nominal window are rewritten unchanged."""
-    from shared.vae_model import load_model
+    from vaeloco.shared.vae_model import load_model
 
     model_path = Path(model_path)
     model = load_model(model_path, num_threads=None)
@@ -444,7 +458,7 @@ def calibrate_checkpoint(model_path: Path) -> LatentInfo:
 def refresh_latent(model_path: Path, data: Path) -> LatentInfo | None:
     """Re-run the drive / trot discovery of a checkpoint on the longest held-out episode of
     ``data`` (same split rule as training) and rewrite the checkpoint and its card."""
-    from shared.vae_model import load_model
+    from vaeloco.shared.vae_model import load_model
 
     model_path = Path(model_path)
     model = load_model(model_path, num_threads=None)

@@ -7,7 +7,7 @@ The ELBO is the VAE's own training objective (eq. 5) with beta = 1, evaluated on
 the live stream, exactly as a training sample is built (``vaeloco.train``):
 
 * sample k: encoder window X_k (N = 80 feature rows, 2 ticks apart, ending at tick k, from the
-  same :class:`shared.features.FeatureBuffer` the planner uses), action a_k = the operator's
+  same :class:`vaeloco.shared.features.FeatureBuffer` the planner uses), action a_k = the operator's
   effective (vx, vy, wz) at tick k;
 * posterior q(z | X_k) = N(mu_k, exp(logvar_k)); z = mu_k (the posterior mean, no sampling: the
   value is deterministic and the planner also decodes the mean);
@@ -70,11 +70,13 @@ from typing import Any
 
 import numpy as np
 
-from services.planner.vae_planner import DEFAULT_MODEL  # the same VAE as the planner (§III-C)
-from shared.features import FeatureBuffer
-from shared.messages import DisturbanceEvent, Elbo, GaitOverride, GaitParams, RobotState
-from shared.robots import ROBOT_SPECS
-from shared.vae_model import VaeModel, load_model
+from vaeloco.services.planner.vae_planner import (
+    DEFAULT_MODEL,  # the same VAE as the planner (§III-C)
+)
+from vaeloco.shared.features import FeatureBuffer
+from vaeloco.shared.messages import DisturbanceEvent, Elbo, GaitOverride, GaitParams, RobotState
+from vaeloco.shared.robots import ROBOT_SPECS
+from vaeloco.shared.vae_model import VaeModel, load_model
 
 log = logging.getLogger("vaeloco.monitor")
 

@@ -16,9 +16,9 @@ import queue
 import threading
 import time
 
-from services.monitor.core import MonitorConfig, MonitorCore
-from shared.messages import GaitParams, Reset, RobotState
-from shared.runtime import ServiceRuntime
+from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
+from vaeloco.shared.messages import GaitParams, Reset, RobotState
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.monitor")
 QUEUE_TICKS = 800  # 2 s of states; a monitor this far behind drops them and starts over

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from services.monitor.core import MonitorConfig, MonitorCore, MonitorOutput
-from services.operator.core import OperatorCore
-from services.planner.expert_loop import expert_wbc_config, fall_reason
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore
-from shared.messages import GaitParams, Push, RobotState
+from vaeloco.services.monitor.core import MonitorConfig, MonitorCore, MonitorOutput
+from vaeloco.services.operator.core import OperatorCore
+from vaeloco.services.planner.expert_loop import expert_wbc_config, fall_reason
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore
+from vaeloco.shared.messages import GaitParams, Push, RobotState
 
 PLANNER_MODES = ("vae", "expert")
 RATE_HZ = 400.0
@@ -93,15 +93,15 @@ class WalkLoop:
                                      friction=config.friction))
         self.planner_mode = config.planner
         if config.planner == "expert":
-            from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
-            from shared.robots import get_robot
+            from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+            from vaeloco.shared.robots import get_robot
 
             self._planner = ExpertPlanner(ExpertPlannerConfig(), get_robot(config.robot))
             self.wbc = WbcCore(dataset_wbc_config(config.robot))
             amplitude = None
         else:
-            from services.planner.vae_planner import VaePlanner, VaePlannerConfig
-            from shared.robots import get_robot
+            from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
+            from vaeloco.shared.robots import get_robot
 
             # Its own model instance: the numpy encoder keeps per-stream state (sliding layer).
             self._planner = VaePlanner(VaePlannerConfig(monitor_config.model_path),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from shared.messages import GaitOverride, GaitParams, decode_patch
+from vaeloco.shared.messages import GaitOverride, GaitParams, decode_patch
 
 
 @dataclass(frozen=True)

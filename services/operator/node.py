@@ -8,9 +8,9 @@ import time
 
 import zenoh
 
-from services.operator.core import OperatorCore
-from shared.messages import GaitOverride, encode
-from shared.runtime import ServiceRuntime
+from vaeloco.services.operator.core import OperatorCore
+from vaeloco.shared.messages import GaitOverride, encode
+from vaeloco.shared.runtime import ServiceRuntime
 
 TICK_S = 0.02  # 50 Hz: how often the effective gait moves towards its target
 

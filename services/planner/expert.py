@@ -39,30 +39,30 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from services.planner.base_motion import (
+from vaeloco.services.planner.base_motion import (
     BaseMotion,
     BaseMotionConfig,
     BaseMotionPlanner,
     SupportPhase,
 )
-from services.planner.footholds import (
+from vaeloco.services.planner.footholds import (
     FootholdConfig,
     clip_shift,
     neutral_foothold_world,
     rotation_2d,
 )
-from services.planner.gait_schedule import (
+from vaeloco.services.planner.gait_schedule import (
     Phase,
     Segment,
     TrotSchedule,
     is_swing,
     swing_pair,
 )
-from services.planner.leg_ik import LegKinematics
-from services.planner.stand import HORIZON, RATE_HZ, STAND_SAG_M
-from services.planner.swing import swing_foot
-from shared.messages import GaitParams, Plan, RobotState
-from shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
+from vaeloco.services.planner.leg_ik import LegKinematics
+from vaeloco.services.planner.stand import HORIZON, RATE_HZ, STAND_SAG_M
+from vaeloco.services.planner.swing import swing_foot
+from vaeloco.shared.messages import GaitParams, Plan, RobotState
+from vaeloco.shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
 
 DT_S = 1.0 / RATE_HZ
 

@@ -12,12 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore
-from shared.messages import GaitParams, Plan, Push, RobotState
-from shared.robots import get_robot
+from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore
+from vaeloco.shared.messages import GaitParams, Plan, Push, RobotState
+from vaeloco.shared.robots import get_robot
 
 MIN_BASE_HEIGHT_M = 0.3  # below this the robot has fallen (the criterion)
 

@@ -1,4 +1,4 @@
-"""Gait measurements from a recorded RobotState stream (arrays as in ``shared.episodes``).
+"""Gait measurements from a recorded RobotState stream (arrays as in ``vaeloco.shared.episodes``).
 
 All from what the sim measured: contact flags (foot normal force above the sim's threshold), foot
 positions and the base twist; nothing from the planner's beliefs.

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared.messages import GaitParams
+from vaeloco.shared.messages import GaitParams
 
 SWING_A, STANCE_AB, SWING_B, STANCE_BA = 0, 1, 2, 3
 NUM_SEGMENTS = 4

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from shared.robots import JOINTS_PER_LEG, LEGS, Robot
+from vaeloco.shared.robots import JOINTS_PER_LEG, LEGS, Robot
 
 NUM_LEGS = len(LEGS)
 

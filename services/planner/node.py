@@ -2,7 +2,7 @@
 
 One plan per state (states that pile up are skipped, newest first; the ``vae`` planner still
 observes every state, in the Zenoh thread, since its encoder window needs each one). Modes:
-``stand`` holds, sways or lifts a foot (:mod:`services.planner.stand`); ``expert`` is the
+``stand`` holds, sways or lifts a foot (:mod:`vaeloco.services.planner.stand`); ``expert`` is the
 model-based trot planner (:mod:`services.planner.expert`) and ``vae`` plans in the learned latent
 space (:mod:`services.planner.vae_planner`); both follow the operator's effective gait parameters
 (queried once at start, then followed on every change).
@@ -17,11 +17,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from services.planner.stand import StandPlanner, StandPlannerConfig
-from shared.mailbox import Mailbox
-from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
-from shared.robots import get_robot
-from shared.runtime import ServiceRuntime
+from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.shared.mailbox import Mailbox
+from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, RobotState
+from vaeloco.shared.robots import get_robot
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.planner")
 PLANNER_MODES = ("stand", "expert", "vae")
@@ -44,11 +44,11 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(lambda state, _gait: stand.plan(state))
     if mode == "expert":
-        from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+        from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
 
         return PlannerParts(ExpertPlanner(ExpertPlannerConfig(), get_robot(robot)).plan)
     if mode == "vae":
-        from services.planner.vae_planner import VaePlanner, VaePlannerConfig
+        from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
         config = VaePlannerConfig() if model_path is None else VaePlannerConfig(Path(model_path))
         vae = VaePlanner(config, get_robot(robot))

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from shared.messages import GaitParams, Plan, RobotState
-from shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.messages import GaitParams, Plan, RobotState
+from vaeloco.shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
 
 RATE_HZ = 400.0  # f_c (DESIGN §4)
 HORIZON = 20  # rows: the current tick + the next 19 (paper §III: M = 19 future states)

@@ -11,15 +11,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from services.operator.core import OperatorCore
-from services.planner.expert_loop import SimLoop
-from services.planner.vae_planner import DEFAULT_MODEL, VaePlanner, VaePlannerConfig
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore, WbcOutput
-from shared.messages import GaitParams, Plan, RobotState
-from shared.robots import get_robot
-from shared.vae_model import VaeModel
+from vaeloco.services.operator.core import OperatorCore
+from vaeloco.services.planner.expert_loop import SimLoop
+from vaeloco.services.planner.vae_planner import DEFAULT_MODEL, VaePlanner, VaePlannerConfig
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore, WbcOutput
+from vaeloco.shared.messages import GaitParams, Plan, RobotState
+from vaeloco.shared.robots import get_robot
+from vaeloco.shared.vae_model import VaeModel
 
 DT_S = 1.0 / 400.0  # one control tick
 

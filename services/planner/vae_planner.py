@@ -27,20 +27,20 @@ from pathlib import Path
 
 import numpy as np
 
-from services.planner.stand import StandPlanner, StandPlannerConfig
-from shared.drive_signal import DriveSignal
-from shared.features import (
+from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.shared.drive_signal import DriveSignal
+from vaeloco.shared.features import (
     FEATURE_SLICES,
     FeatureBuffer,
     quat_from_roll_pitch_yaw,
     roll_pitch_yaw,
 )
-from shared.latent_phase import LatentPhase
-from shared.messages import GaitParams, Plan, PlannerLatent, RobotState
-from shared.model_paths import DEFAULT_MODEL
-from shared.robots import Robot, feet_world
-from shared.vae_filter import LatentLowPass
-from shared.vae_model import VaeModel, load_model
+from vaeloco.shared.latent_phase import LatentPhase
+from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, RobotState
+from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.robots import Robot, feet_world
+from vaeloco.shared.vae_filter import LatentLowPass
+from vaeloco.shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan

@@ -12,8 +12,8 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from shared.episodes import Episode, EpisodeRecorder
-from shared.messages import RobotState, from_map
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
+from vaeloco.shared.messages import RobotState, from_map
 
 
 @dataclass

@@ -17,7 +17,7 @@ from typing import IO, Any
 
 from mcap.writer import CompressionType, Writer
 
-from shared.messages import SCHEMAS, MessageError, decode, json_schema, to_json_obj
+from vaeloco.shared.messages import SCHEMAS, MessageError, decode, json_schema, to_json_obj
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 RAW_SCHEMA = "vaeloco.Raw"

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import zenoh
 
-from services.recorder.mcap_log import McapLogWriter
-from shared.runtime import ServiceRuntime
+from vaeloco.services.recorder.mcap_log import McapLogWriter
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.recorder")
 FLUSH_PERIOD_S = 0.2

@@ -17,7 +17,7 @@ import json
 import math
 from dataclasses import dataclass
 
-from shared.messages import GaitParams, decode_patch
+from vaeloco.shared.messages import GaitParams, decode_patch
 
 WALK_VX_MPS = 0.3
 TURN_WZ_RADPS = 0.4

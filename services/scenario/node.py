@@ -9,10 +9,10 @@ from __future__ import annotations
 import json
 import logging
 
-from services.scenario.core import ScenarioCore, ScenarioStep
-from shared.mailbox import Mailbox
-from shared.messages import RobotState
-from shared.runtime import ServiceRuntime
+from vaeloco.services.scenario.core import ScenarioCore, ScenarioStep
+from vaeloco.shared.mailbox import Mailbox
+from vaeloco.shared.messages import RobotState
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.scenario")
 

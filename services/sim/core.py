@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.sim.drives import DriveConfig, DriveMode, DriveSupervisor
-from services.sim.mujoco_robot import MujocoRobot
-from services.sim.robot_interface import RobotBackend
-from shared.messages import JointCommand, Push, Reset, RobotState
+from vaeloco.services.sim.drives import DriveConfig, DriveMode, DriveSupervisor
+from vaeloco.services.sim.mujoco_robot import MujocoRobot
+from vaeloco.services.sim.robot_interface import RobotBackend
+from vaeloco.shared.messages import JointCommand, Push, Reset, RobotState
 
 CONTROL_RATE_HZ = 400.0  # f_c, paper §III-B / DESIGN §4
 

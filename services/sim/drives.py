@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared.messages import JointCommand
+from vaeloco.shared.messages import JointCommand
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,9 @@ import math
 import mujoco
 import numpy as np
 
-from services.sim.drives import DriveSetpoint, drive_torque
-from shared.messages import RobotState
-from shared.robots import (
+from vaeloco.services.sim.drives import DriveSetpoint, drive_torque
+from vaeloco.shared.messages import RobotState
+from vaeloco.shared.robots import (
     CanonicalState,
     canonical_to_mj,
     canonical_to_mj_ctrl,

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import zenoh
 
-from services.sim.core import SimConfig, SimCore
-from shared.messages import JointCommand, Push, Reset
-from shared.runtime import ServiceRuntime
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.shared.messages import JointCommand, Push, Reset
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.sim")
 CATCH_UP_LIMIT_S = 0.1  # further behind than this, real time re-anchors instead of racing

@@ -11,8 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
-from services.sim.drives import DriveSetpoint
-from shared.messages import RobotState
+from vaeloco.services.sim.drives import DriveSetpoint
+from vaeloco.shared.messages import RobotState
 
 
 class RobotBackend(Protocol):

@@ -58,7 +58,7 @@ class WbcConfig:
     """Everything that defines the WBC; the defaults stand and sway both ANYmals.
 
     Attributes:
-        robot: registry name (``shared.robots``).
+        robot: registry name (``vaeloco.shared.robots``).
         formulation: "weighted" (one QP) or "hierarchy" (tasks, then posture and forces in the
             tasks' null space: two QPs).
         friction_mu: friction-pyramid coefficient used by the QP [-] (below the sim's 0.8).

@@ -14,20 +14,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.wbc.config import WbcConfig
-from services.wbc.contact_gate import TouchdownGate
-from services.wbc.hold import hold_plan
-from services.wbc.model import NUM_LEGS, PlanKinematics, WholeBodyModel
-from services.wbc.qp import NJ, QpResult, TaskTargets, WholeBodyQp
-from services.wbc.reference import TickReference, sample_plan
-from services.wbc.safety import FailureSupervisor, WbcStatus, plan_is_fresh
-from services.wbc.tasks import (
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.contact_gate import TouchdownGate
+from vaeloco.services.wbc.hold import hold_plan
+from vaeloco.services.wbc.model import NUM_LEGS, PlanKinematics, WholeBodyModel
+from vaeloco.services.wbc.qp import NJ, QpResult, TaskTargets, WholeBodyQp
+from vaeloco.services.wbc.reference import TickReference, sample_plan
+from vaeloco.services.wbc.safety import FailureSupervisor, WbcStatus, plan_is_fresh
+from vaeloco.services.wbc.tasks import (
     base_acceleration_des,
     posture_acceleration_des,
     swing_foot_acceleration_des,
 )
-from shared.messages import JointCommand, Plan, RobotState
-from shared.robots import GRAVITY_WORLD_MPS2, get_robot
+from vaeloco.shared.messages import JointCommand, Plan, RobotState
+from vaeloco.shared.robots import GRAVITY_WORLD_MPS2, get_robot
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from shared.robots import Robot
+from vaeloco.shared.robots import Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 NV = 18  # 6 base + 12 joints

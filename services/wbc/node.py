@@ -14,11 +14,11 @@ import threading
 
 import zenoh
 
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore
-from shared.mailbox import Mailbox
-from shared.messages import Plan, Reset, RobotState
-from shared.runtime import ServiceRuntime
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore
+from vaeloco.shared.mailbox import Mailbox
+from vaeloco.shared.messages import Plan, Reset, RobotState
+from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.wbc")
 STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trusting its estimate

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
-from services.wbc.config import WbcConfig
-from services.wbc.model import NUM_LEGS, NV, WholeBodyModel
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.model import NUM_LEGS, NV, WholeBodyModel
 
 NJ = 12  # actuated joints
 InitialGuess = proxsuite.proxqp.InitialGuess

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.wbc.model import PlanKinematics, rotation_from_quat_wxyz
-from shared.messages import Plan
+from vaeloco.services.wbc.model import PlanKinematics, rotation_from_quat_wxyz
+from vaeloco.shared.messages import Plan
 
 NEVER = 1 << 30  # "no lift-off within the horizon"
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from services.wbc.config import TaskGains
-from services.wbc.model import WholeBodyModel, cross3
-from services.wbc.reference import TickReference
+from vaeloco.services.wbc.config import TaskGains
+from vaeloco.services.wbc.model import WholeBodyModel, cross3
+from vaeloco.services.wbc.reference import TickReference
 
 
 def base_acceleration_des(model: WholeBodyModel, ref: TickReference,

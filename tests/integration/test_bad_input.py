@@ -6,8 +6,9 @@ import time
 
 import numpy as np
 
-from shared.keys import Keys
-from shared.messages import (
+from tests.helpers import bad_payloads, client_session, loopback_system, valid_message, wait_alive
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import (
     Error,
     GaitParams,
     JointCommand,
@@ -18,7 +19,6 @@ from shared.messages import (
     decode,
     encode,
 )
-from tests.helpers import bad_payloads, client_session, loopback_system, valid_message, wait_alive
 
 GAIT_JSON_BAD = [b'{"swing_s": NaN}', b'{"swing_s": 0.01}', b'{"bogus": 1}', b'{"swing_s": "x"}',
                  b"not json", b'{"swing_s": 0.2', b"{}", b'{"vx": 1e400}']

@@ -5,10 +5,10 @@ import time
 
 import numpy as np
 
-from shared.keys import Keys
-from shared.messages import JointCommand, RobotState, decode, encode
-from shared.robots import get_robot
 from tests.helpers import client_session, loopback_system
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import JointCommand, RobotState, decode, encode
+from vaeloco.shared.robots import get_robot
 
 TICKS = 600
 SLOW_TICK = 200  # the controller takes 0.3 s to answer this state

@@ -7,9 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from shared.keys import Keys
-from shared.messages import GaitParams, decode
 from tests.helpers import client_session, loopback_system, wait_alive
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import GaitParams, decode
 
 ZENOH_CLI = str(Path(sys.executable).with_name("zenoh"))
 

@@ -9,9 +9,9 @@ import time
 
 from mcap.reader import make_reader
 
-from shared.keys import Keys
-from shared.messages import RobotState, decode
 from tests.helpers import client_session, loopback_system, wait_alive
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import RobotState, decode
 
 
 def test_killed_recorder_loses_at_most_the_last_second(tmp_path):

@@ -8,10 +8,10 @@ import time
 import numpy as np
 import zenoh
 
-from shared.keys import Keys
-from shared.messages import Error, JointCommand, RobotState, Stats, decode, encode
-from shared.robots import get_robot
 from tests.helpers import client_session, loopback_system, wait_alive
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Error, JointCommand, RobotState, Stats, decode, encode
+from vaeloco.shared.robots import get_robot
 
 
 def test_heartbeat_at_1hz_and_liveliness_vanishes_when_killed():

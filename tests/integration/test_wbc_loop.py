@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from services.planner.stand import STAND_SAG_M
-from shared.keys import Keys
-from shared.messages import Error, Plan, RobotState, Stats, decode
-from shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
 from tests.helpers import Processes, client_session, loopback_system, wait_alive
+from vaeloco.services.planner.stand import STAND_SAG_M
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Error, Plan, RobotState, Stats, decode
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
 
 DEG = np.pi / 180
 
@@ -194,8 +194,8 @@ def test_killing_the_wbc_sends_the_sim_to_damping_and_it_says_so():
 
 
 def test_stale_state_makes_the_wbc_command_damping_and_say_so():
-    from services.sim.core import SimCore
-    from shared.messages import JointCommand, encode
+    from vaeloco.services.sim.core import SimCore
+    from vaeloco.shared.messages import JointCommand, encode
 
     keys = Keys("anymal_b")
     with loopback_system() as procs:

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shared.drive_signal import (
+from vaeloco.shared.drive_signal import (
     MIN_SWING_FRACTION,
     DriveCalibration,
     DriveSignal,

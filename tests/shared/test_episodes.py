@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from shared.episodes import STATE_ARRAYS, Episode, EpisodeRecorder
-from shared.messages import RobotState
 from tests.helpers import valid_message
+from vaeloco.shared.episodes import STATE_ARRAYS, Episode, EpisodeRecorder
+from vaeloco.shared.messages import RobotState
 
 
 def test_recorder_stacks_states_and_extras_and_files_round_trip(tmp_path):

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.episodes import Episode, EpisodeRecorder
-from shared.features import (
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
+from vaeloco.shared.features import (
     FEATURE_NAMES,
     FEATURE_SLICES,
     STATE_DIM,
@@ -25,7 +25,7 @@ from shared.features import (
     roll_pitch_yaw,
     torque_limit_nm,
 )
-from shared.messages import RobotState
+from vaeloco.shared.messages import RobotState
 
 RATE_HZ = 400.0
 PAIR_A, PAIR_B = (0, 3), (1, 2)

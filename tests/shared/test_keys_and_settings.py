@@ -1,7 +1,7 @@
 import pytest
 
-from shared.keys import Keys, service_of
-from shared.zenoh_settings import ENV_CONNECT, ENV_MODE, ZenohSettings, router_settings
+from vaeloco.shared.keys import Keys, service_of
+from vaeloco.shared.zenoh_settings import ENV_CONNECT, ENV_MODE, ZenohSettings, router_settings
 
 
 def test_keys_name_the_owner_service():

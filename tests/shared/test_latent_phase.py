@@ -1,4 +1,4 @@
-"""The quadrature phase dims (shared.latent_phase) on the shipped checkpoints."""
+"""The quadrature phase dims (vaeloco.shared.latent_phase) on the shipped checkpoints."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from shared.latent_phase import LatentPhase
-from shared.model_paths import MODELS_DIR
-from shared.vae_latent import PAIR_A, PAIR_B
-from shared.vae_model import load_model
+from vaeloco.shared.latent_phase import LatentPhase
+from vaeloco.shared.model_paths import MODELS_DIR
+from vaeloco.shared.vae_latent import PAIR_A, PAIR_B
+from vaeloco.shared.vae_model import load_model
 
 MODELS = ["anymal_b_l6_w128", "anymal_b_l125_w256"]
 

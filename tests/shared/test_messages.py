@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shared.messages import (
+from tests.helpers import CORRUPTIONS, corrupt, valid_message
+from vaeloco.shared.messages import (
     MESSAGE_TYPES,
     GaitParams,
     JointCommand,
@@ -24,7 +25,6 @@ from shared.messages import (
     to_json_obj,
     to_map,
 )
-from tests.helpers import CORRUPTIONS, corrupt, valid_message
 
 
 def assert_same(a: Message, b: Message) -> None:

@@ -1,4 +1,4 @@
-"""Tests of shared.robots: pinocchio and MuJoCo must describe the same robot, through the
+"""Tests of vaeloco.shared.robots: pinocchio and MuJoCo must describe the same robot, through the
 canonical joint order and the project's state conventions."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from shared.robots import (
+from vaeloco.shared.robots import (
     CANONICAL_JOINT_NAMES,
     FOOT_CENTER_NAMES,
     FOOT_GEOM_NAMES,
@@ -446,7 +446,7 @@ def test_base_and_foot_velocities_agree(name: str, state: CanonicalState) -> Non
 
 
 def test_rotations_and_feet_in_world_for_a_batch_equal_those_one_at_a_time():
-    from shared.robots import feet_world
+    from vaeloco.shared.robots import feet_world
 
     rng = np.random.default_rng(3)
     quats = rng.normal(size=(7, 4)) * rng.uniform(0.5, 2.0, size=(7, 1))  # not normalised

@@ -9,10 +9,10 @@ import pytest
 import torch
 from torch.nn import functional
 
-from shared.features import AnchorConfig, FeatureStats
-from shared.vae import VaeConfig, VaeNet, kl_to_unit_normal, vae_loss
-from shared.vae_latent import find_latent_dims
-from shared.vae_model import LatentInfo, load_model, save_checkpoint
+from vaeloco.shared.features import AnchorConfig, FeatureStats
+from vaeloco.shared.vae import VaeConfig, VaeNet, kl_to_unit_normal, vae_loss
+from vaeloco.shared.vae_latent import find_latent_dims
+from vaeloco.shared.vae_model import LatentInfo, load_model, save_checkpoint
 
 SMALL = VaeConfig(latent=5, width=16, n_states=8, stride=2)
 
@@ -153,7 +153,7 @@ def test_find_latent_dims_on_a_synthetic_posterior() -> None:
 
 
 def test_latent_low_pass_is_a_10hz_butterworth() -> None:
-    from shared.vae_filter import LatentLowPass
+    from vaeloco.shared.vae_filter import LatentLowPass
 
     rate = 400.0
     t = np.arange(2000) / rate

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from shared.features import AnchorConfig, FeatureStats
-from shared.model_paths import MODELS_DIR
-from shared.vae import VaeConfig, VaeNet
-from shared.vae_model import SlidingLayer, VaeModel, load_model
+from vaeloco.shared.features import AnchorConfig, FeatureStats
+from vaeloco.shared.model_paths import MODELS_DIR
+from vaeloco.shared.vae import VaeConfig, VaeNet
+from vaeloco.shared.vae_model import SlidingLayer, VaeModel, load_model
 
 SHIPPED = ("anymal_b_l125_w256", "anymal_b_l6_w128")
 TOLERANCE = 1e-5  # float32 rounding of sums in another order

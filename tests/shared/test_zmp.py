@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from services.planner.expert_loop import ExpertLoop
-from shared import zmp
-from shared.episodes import EpisodeRecorder
-from shared.robots import feet_world, get_robot
+from vaeloco.services.planner.expert_loop import ExpertLoop
+from vaeloco.shared import zmp
+from vaeloco.shared.episodes import EpisodeRecorder
+from vaeloco.shared.robots import feet_world, get_robot
 
 
 def test_centroidal_zmp_of_static_accelerating_and_rotating_bodies():

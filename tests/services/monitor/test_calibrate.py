@@ -9,8 +9,8 @@ import shutil
 
 import pytest
 
-from services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore, threshold_for
 from vaeloco.calibrate import calibrate
+from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore, threshold_for
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +44,8 @@ def test_calibration_writes_one_threshold_per_walking_mode_and_the_monitor_uses_
 def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_twist(tmp_path):
     """A calibration walking in place and one with twist commands at the same swing are two
     modes; the monitor takes the moving one only while a twist is commanded."""
-    from services.monitor.walk import WalkConfig, WalkLoop
-    from shared.messages import GaitParams
+    from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
+    from vaeloco.shared.messages import GaitParams
 
     model_copy = tmp_path / "model.pt"
     shutil.copy(DEFAULT_MODEL, model_copy)

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 import torch
 
-from services.monitor.core import MonitorConfig, MonitorCore
-from services.monitor.walk import WalkConfig, WalkLoop
-from shared.features import STATE_FIELDS, encoder_windows, episode_features
-from shared.messages import GaitParams, RobotState
-from shared.robots import ROBOT_SPECS
-from shared.vae import kl_to_unit_normal
+from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
+from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
+from vaeloco.shared.features import STATE_FIELDS, encoder_windows, episode_features
+from vaeloco.shared.messages import GaitParams, RobotState
+from vaeloco.shared.robots import ROBOT_SPECS
+from vaeloco.shared.vae import kl_to_unit_normal
 
 WALK_S = 3.0
 NEVER = 1e12

@@ -12,14 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.monitor.core import (
+from vaeloco.calibrate import nominal_walk
+from vaeloco.services.monitor.core import (
     DEFAULT_MODEL,
     MonitorConfig,
     load_calibration,
     threshold_for,
 )
-from services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
-from vaeloco.calibrate import nominal_walk
+from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
 
 MODEL = DEFAULT_MODEL
 PUSH_N = 250.0  # lateral, 0.1 s: the bench's smallest push detected within 50 ms in every phase
@@ -35,7 +35,7 @@ def calibration() -> dict:
 
 
 def test_calibration_is_for_the_shipped_model_and_above_nominal(calibration):
-    from services.monitor.core import file_sha256
+    from vaeloco.services.monitor.core import file_sha256
 
     assert calibration["model_sha256"] == file_sha256(MODEL)
     for mode in calibration["modes"]:

@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from services.sim.core import SimCore
-from shared.keys import Keys
-from shared.messages import Elbo, Error, GaitParams, RobotState, decode, encode
 from tests.helpers import bad_payloads, client_session, loopback_system, wait_alive
+from vaeloco.services.sim.core import SimCore
+from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Elbo, Error, GaitParams, RobotState, decode, encode
 
 KEYS = Keys("anymal_b")
 

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.operator.core import OperatorCore, RateLimits
-from shared.messages import GaitOverride, GaitParams, MessageError
+from vaeloco.services.operator.core import OperatorCore, RateLimits
+from vaeloco.shared.messages import GaitOverride, GaitParams, MessageError
 
 
 def settle(core: OperatorCore, seconds: float, now_s: float = 0.0, dt_s: float = 0.02) -> float:

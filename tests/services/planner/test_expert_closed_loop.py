@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from services.planner import expert_metrics
-from services.planner.expert import ExpertPlannerConfig
-from services.planner.expert_loop import MIN_BASE_HEIGHT_M, ExpertLoop
-from shared.episodes import Episode, EpisodeRecorder
-from shared.robots import feet_world, get_robot
 from vaeloco.dataset import sample_command
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.expert import ExpertPlannerConfig
+from vaeloco.services.planner.expert_loop import MIN_BASE_HEIGHT_M, ExpertLoop
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
+from vaeloco.shared.robots import feet_world, get_robot
 
 DT = 1 / 400
 # The 120 s lockstep walk (~100 s on a free core) runs in the first test that uses it: room for a

@@ -8,19 +8,19 @@ import math
 import numpy as np
 import pytest
 
-from services.planner.base_motion import BaseMotionConfig, BaseMotionPlanner, SupportPhase
-from services.planner.expert import ExpertPlanner, ExpertPlannerConfig
-from services.planner.footholds import (
+from vaeloco.services.planner.base_motion import BaseMotionConfig, BaseMotionPlanner, SupportPhase
+from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+from vaeloco.services.planner.footholds import (
     FootholdConfig,
     clip_shift,
     neutral_foothold_world,
     pose_after,
 )
-from services.planner.leg_ik import LegKinematics
-from services.planner.swing import swing_foot
-from shared.messages import Plan, RobotState, decode, encode
-from shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
-from shared.zmp import signed_distance_to_line
+from vaeloco.services.planner.leg_ik import LegKinematics
+from vaeloco.services.planner.swing import swing_foot
+from vaeloco.shared.messages import Plan, RobotState, decode, encode
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.zmp import signed_distance_to_line
 
 DT = 1 / 400
 
@@ -272,7 +272,7 @@ def test_base_motion_is_solved_on_new_segments_and_disturbances_and_evaluated_be
 
 # ------------------------------------------------------------------------------ measurements
 def test_gait_measurements_from_contact_flags_and_foot_heights():
-    from services.planner import expert_metrics as em
+    from vaeloco.services.planner import expert_metrics as em
 
     # LF + RH swing 200 ticks, full stance 30, RF + LH swing 200, full stance 30, ... (400 Hz)
     pattern = ([[0, 1, 1, 0]] * 200 + [[1, 1, 1, 1]] * 30 + [[1, 0, 0, 1]] * 200

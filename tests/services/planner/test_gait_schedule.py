@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.planner.gait_schedule import (
+from vaeloco.services.planner.gait_schedule import (
     PAIR_A,
     PAIR_B,
     STANCE_AB,
@@ -17,7 +17,7 @@ from services.planner.gait_schedule import (
     Phase,
     TrotSchedule,
 )
-from shared.messages import GaitParams
+from vaeloco.shared.messages import GaitParams
 
 DT = 1 / 400
 

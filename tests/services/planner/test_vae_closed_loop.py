@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from services.planner import expert_metrics
-from services.planner.vae_loop import VaeLoop
-from shared.episodes import Episode, EpisodeRecorder
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
 
 DT_S = 1 / 400
 # (robot time [s], request): the scenario of the run

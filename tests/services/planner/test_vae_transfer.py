@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.planner import expert_metrics
-from services.planner.vae_loop import VaeLoop
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.vae_loop import VaeLoop
 
 DT_S = 1 / 400
 WALK_S = 60.0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from services.recorder.log_tools import load_states, recover, summarize
-from services.recorder.mcap_log import RAW_SCHEMA, McapLogWriter
-from shared.messages import GaitParams, RobotState, encode
+from vaeloco.services.recorder.log_tools import load_states, recover, summarize
+from vaeloco.services.recorder.mcap_log import RAW_SCHEMA, McapLogWriter
+from vaeloco.shared.messages import GaitParams, RobotState, encode
 
 KEY = "vaeloco/anymal_b/sim/state"
 

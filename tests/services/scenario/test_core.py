@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from services.operator.core import OperatorCore
-from services.scenario.core import (
+from vaeloco.services.operator.core import OperatorCore
+from vaeloco.services.scenario.core import (
     ScenarioCore,
     ScenarioStep,
     duration_s,

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from services.sim.core import SimConfig, SimCore
-from services.sim.drives import DriveMode
-from shared.messages import JointCommand, Push, Reset
-from shared.robots import ROBOT_NAMES, get_robot
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.sim.drives import DriveMode
+from vaeloco.shared.messages import JointCommand, Push, Reset
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 
 G = 9.81
 TICKS_PER_S = 400

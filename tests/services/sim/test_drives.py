@@ -1,7 +1,13 @@
 import numpy as np
 
-from services.sim.drives import DriveConfig, DriveMode, DriveSetpoint, DriveSupervisor, drive_torque
-from shared.messages import JointCommand
+from vaeloco.services.sim.drives import (
+    DriveConfig,
+    DriveMode,
+    DriveSetpoint,
+    DriveSupervisor,
+    drive_torque,
+)
+from vaeloco.shared.messages import JointCommand
 
 
 def command(k: int, q_ref: float = 0.1) -> JointCommand:

@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from services.planner.stand import StandPlanner, StandPlannerConfig
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore, WbcOutput
-from shared.messages import Plan, RobotState
-from shared.robots import get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore, WbcOutput
+from vaeloco.shared.messages import Plan, RobotState
+from vaeloco.shared.robots import get_robot, rotation_matrix_from_quat_wxyz
 
 TICKS_PER_S = 400
 

@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from services.planner.stand import StandPlanner, StandPlannerConfig
-from services.sim.core import SimConfig, SimCore
-from services.wbc.config import WbcConfig
-from services.wbc.core import WbcCore
-from services.wbc.safety import WbcStatus
-from shared.messages import Plan
-from shared.robots import LEGS, ROBOT_NAMES, get_robot
 from tests.services.wbc.closed_loop import TICKS_PER_S, run_stand
+from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.services.wbc.config import WbcConfig
+from vaeloco.services.wbc.core import WbcCore
+from vaeloco.services.wbc.safety import WbcStatus
+from vaeloco.shared.messages import Plan
+from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot
 
 DEG = math.pi / 180.0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.wbc.contact_gate import TouchdownGate
+from vaeloco.services.wbc.contact_gate import TouchdownGate
 
 MIN_AIR = 5
 

@@ -1,0 +1,1 @@
+"""The shipped VAE checkpoints (package data: ``vaeloco.models``)."""
