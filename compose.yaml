@@ -1,23 +1,29 @@
 # vaeloco over Docker: the eclipse/zenoh router and one container per service, each running the
 # same `vaeloco run <service>` command that `vaeloco up` starts as a local process.
-#   docker compose up --build          # ANYmal B; VAELOCO_ROBOT=anymal_c docker compose up for C
-#   zenoh --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
+#   docker compose up --build          # ANYmal B in real time, the demo square, logs in ./runs
+#   VAELOCO_ROBOT=anymal_c docker compose up          # ANYmal C
+#   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
+#   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
 #   curl -X PUT -d '{"swing_s": 0.3}' http://127.0.0.1:8000/vaeloco/anymal_b/operator/gait/set
-name: vaeloco
+# Without registry access: docker/build-offline.sh, then add `-f compose.offline.yaml` (see it).
+# Format 2.4 so that both `docker compose` and the older `docker-compose` read it.
+version: "2.4"
 
 x-vaeloco: &vaeloco
   build: .
   image: vaeloco:latest
   restart: unless-stopped
   depends_on: [router]
-  environment:
+  environment: &vaeloco-environment
     VAELOCO_ZENOH_MODE: client  # every container talks through the router
     VAELOCO_ZENOH_CONNECT: tcp/router:7447
+    VAELOCO_LOCKSTEP: ${VAELOCO_LOCKSTEP:-}
     MUJOCO_GL: osmesa
 
 services:
   router:
     image: eclipse/zenoh:1.10.2
+    restart: unless-stopped
     command: ["--rest-http-port", "8000"]
     ports:
       - "7447:7447"
@@ -27,8 +33,8 @@ services:
     <<: *vaeloco
     command: ["vaeloco", "run", "recorder", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--out", "/runs"]
     volumes:
-      - ./runs:/runs
-    stop_grace_period: 10s  # SIGTERM finishes the MCAP file
+      - ${VAELOCO_RUNS_DIR:-./runs}:/runs
+    stop_grace_period: 60s  # SIGTERM writes out the backlog and finishes the MCAP file
 
   operator:
     <<: *vaeloco

@@ -98,8 +98,9 @@ def router(listen: str) -> None:
 @click.argument("service", type=click.Choice(RUNNABLE_SERVICES))
 @robot_option
 @click.option("--duration", type=float, default=None, help="sim: seconds of robot time to run.")
-@click.option("--lockstep", is_flag=True,
-              help="sim: wait for each command; wbc: wait for each tick's plan.")
+@click.option("--lockstep", is_flag=True, envvar="VAELOCO_LOCKSTEP",
+              help="sim: wait for each command; wbc: wait for each tick's plan "
+                   "(also $VAELOCO_LOCKSTEP=1).")
 @click.option("--friction", type=float, default=0.8, show_default=True,
               help="sim: ground friction coefficient.")
 @click.option("--seed", type=int, default=0, show_default=True, help="sim: random seed.")
@@ -473,12 +474,16 @@ def model() -> None:
 
 
 @model.command("info")
-@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-def model_info_command(path: Path) -> None:
-    """The model card and the drive and trot dimensions of a checkpoint."""
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                required=False)
+def model_info_command(path: Path | None) -> None:
+    """The model card and the drive and trot dimensions of a checkpoint (default: the shipped
+    planner model)."""
     from vaeloco.model_info import model_info
+    from vaeloco.shared.model_paths import DEFAULT_MODEL
 
-    click.echo(model_info(path))
+    click.echo(f"{path or DEFAULT_MODEL}")
+    click.echo(model_info(path or DEFAULT_MODEL))
 
 
 @main.group()

@@ -1,0 +1,32 @@
+# For machines without registry access (the eclipse/zenoh image cannot be fetched) and without a
+# container network: the router is `vaeloco router` in the vaeloco image, and every container uses
+# host networking, so all traffic stays on loopback. (Host networking cannot publish ports and an
+# override cannot drop the router's `ports`, so the router is scaled to 0 and `local-router`
+# takes its place.)
+#   docker/build-offline.sh
+#   docker-compose -f compose.yaml -f compose.offline.yaml up
+# VAELOCO_PORT picks the router's port on 127.0.0.1 (default 7447). The REST plugin is not there.
+version: "2.4"
+
+x-offline: &offline
+  network_mode: host
+  depends_on: [local-router]
+  environment:
+    VAELOCO_ZENOH_CONNECT: tcp/127.0.0.1:${VAELOCO_PORT:-7447}
+
+services:
+  router:
+    image: vaeloco:latest  # nothing to pull
+    scale: 0
+  local-router:
+    image: vaeloco:latest
+    restart: unless-stopped
+    network_mode: host
+    command: ["vaeloco", "router", "--listen", "tcp/127.0.0.1:${VAELOCO_PORT:-7447}"]
+  recorder: *offline
+  operator: *offline
+  wbc: *offline
+  planner: *offline
+  monitor: *offline
+  scenario: *offline
+  sim: *offline
