@@ -2,6 +2,8 @@
 launcher's, and each command is one the `vaeloco` CLI accepts."""
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import click
@@ -72,7 +74,10 @@ def test_a_wrong_command_would_be_caught():
         main.get_command(ctx, "run").make_context("run", ["sim", "--no-such-flag"], parent=ctx)
 
 
-def test_dockerfile_installs_the_project_and_pins_torch():
-    text = (ROOT / "Dockerfile").read_text()
-    assert "torch==2.13.0" in text and "pip install ." in text
-    assert "libosmesa6" in text
+def test_image_dependencies_are_the_projects_with_torchs_cpu_pin():
+    """The image's dependency layer installs what docker/requirements.py prints (the real build
+    is tests/integration/test_compose_up.py)."""
+    printed = subprocess.run([sys.executable, str(ROOT / "docker" / "requirements.py")],
+                             capture_output=True, text=True, check=True).stdout.split()
+    assert "torch==2.13.0" in printed and any(p.startswith("mujoco") for p in printed)
+    assert "docker/requirements.py" in (ROOT / "Dockerfile").read_text()
