@@ -20,6 +20,11 @@ if [ ${#missing[@]} -gt 0 ]; then
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+# An engine that was killed leaves its pid file behind, and a new one refuses to start over it.
+pid_file=/var/run/docker.pid
+if [ -f "$pid_file" ] && ! kill -0 "$(cat "$pid_file")" 2>/dev/null; then
+    rm -f "$pid_file"
+fi
 log="${DOCKERD_LOG:-/var/log/vaeloco-dockerd.log}"
 echo "docker/engine.sh: starting dockerd (log: $log)"
 nohup dockerd --bridge=none --iptables=false --ip6tables=false >"$log" 2>&1 &
