@@ -2,6 +2,7 @@
 # same `vaeloco run <service>` command that `vaeloco up` starts as a local process.
 #   docker compose up --build          # ANYmal B in real time, the demo square, logs in ./runs
 #   VAELOCO_ROBOT=anymal_c docker compose up          # ANYmal C
+#   VAELOCO_RECIPE=paper docker compose up            # the VAE planner writes z[d] only
 #   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
 #   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
 #   curl -X PUT -d '{"swing_s": 0.3}' http://127.0.0.1:8000/vaeloco/anymal_b/operator/gait/set
@@ -46,7 +47,7 @@ services:
 
   planner:
     <<: *vaeloco
-    command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "vae"]
+    command: ["vaeloco", "run", "planner", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "vae", "--recipe", "${VAELOCO_RECIPE:-quadrature}"]
 
   monitor:
     <<: *vaeloco

@@ -195,12 +195,16 @@ class PlannerLatent(Message):
     """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
 
     SCHEMA: ClassVar[str] = "vaeloco.PlannerLatent"
+    VERSION: ClassVar[int] = 2  # 2: recipe and z_encoded
     k: int = _int()
     seq: int = _int()
     drive: float = _float()  # drive signal value A sin^3(phi) written into z[drive_dim]
     z: np.ndarray = _array(ANY)  # the low-passed latent the plan was decoded from
     drive_dim: int = _int()
     trot_dim: int = _int(low=-1)  # -1: the model has no trot dim
+    # "paper": only z[drive_dim] is written (§III-B); "quadrature": the phase dims too (ours).
+    recipe: str = _str("paper", "quadrature")
+    z_encoded: np.ndarray = _array(ANY)  # the encoder's posterior mean of the window, unwritten
 
 
 # A push of 500 N for 0.5 s (250 N·s) already throws a 30 kg robot across the floor.

@@ -47,10 +47,14 @@ def main(log_level: str) -> None:
 @click.option("--monitor-respond", is_flag=True,
               help="Let the monitor halve the swing for 1.5 s on a disturbance (default: "
                    "detect only).")
+@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+              show_default=True,
+              help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
+                   "(ours).")
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       verbose: bool) -> None:
+       recipe: str, verbose: bool) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -68,7 +72,7 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
         launch(robot, duration, record_dir, port, lockstep=lockstep,
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
-               monitor_respond=monitor_respond, verbose=verbose)
+               monitor_respond=monitor_respond, recipe=recipe, verbose=verbose)
     except (RuntimeError, TimeoutError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -122,6 +126,10 @@ def router(listen: str) -> None:
               help="planner stand: sway frequency, Hz.")
 @click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
               help="planner stand: stand on three legs, lifting this foot 10 cm.")
+@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+              show_default=True, envvar="VAELOCO_RECIPE",
+              help="planner (vae): write z[d] only (paper §III-B) or the quadrature phase dims "
+                   "too (ours); also $VAELOCO_RECIPE.")
 @click.option("--monitor-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="monitor: VAE checkpoint (default: the planner's default).")
 @click.option("--threshold", type=float, default=None,
@@ -138,7 +146,8 @@ def router(listen: str) -> None:
                    "tcp/127.0.0.1:0 for a peer).")
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
         seed: int, out_dir: Path, file_name: str | None, planner_mode: str, sway_lateral: float,
-        sway_yaw: float, sway_hz: float, lift_leg: str | None, monitor_model: Path | None,
+        sway_yaw: float, sway_hz: float, lift_leg: str | None, recipe: str,
+        monitor_model: Path | None,
         threshold: float | None, no_respond: bool, model_path: Path | None,
         scenario_name: str, zenoh_mode: str | None, connect: str | None,
         listen: str | None) -> None:
@@ -163,7 +172,8 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
 
         planner_main(robot, planner_mode, StandPlannerConfig(
             sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
-            lift_leg=lift_leg), model_path=None if model_path is None else str(model_path))
+            lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
+            recipe=recipe)
     elif service == "scenario":
         from vaeloco.launcher import scenario_amplitude
         from vaeloco.services.scenario.core import scenario_steps

@@ -81,6 +81,7 @@ class LaunchPlan:
     monitor_respond: bool = False
     scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
     model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default
+    recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -93,7 +94,8 @@ class LaunchPlan:
         lockstep_args = ["--lockstep"] if self.lockstep else []
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            self.services.append(("planner", ["--planner-mode", self.planner,
+            recipe = ["--recipe", self.recipe] if self.planner == "vae" else []
+            self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *self._model_args()]))
             if self.monitor:
                 self.services.append(("monitor", [] if self.monitor_respond else
@@ -191,7 +193,7 @@ def scenario_amplitude(model_path: Path | None = None) -> float:
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
        model_path: Path | None = None, monitor_respond: bool = False,
-       verbose: bool = False) -> Path | None:
+       recipe: str = "quadrature", verbose: bool = False) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -207,10 +209,12 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
         raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
                            "pass --port 0 to pick a free one")
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
-                      model_path=model_path, monitor_respond=monitor_respond)
+                      model_path=model_path, monitor_respond=monitor_respond, recipe=recipe)
     plan.build()
     launcher = Launcher(plan, port, verbose)
-    print(f"vaeloco up: {robot}, router on {launcher.endpoint}", flush=True)
+    recipe_note = f", recipe {recipe}" if planner == "vae" else ""
+    print(f"vaeloco up: {robot}, planner {planner}{recipe_note}, router on {launcher.endpoint}",
+          flush=True)
     interrupted = False
     with launcher.running():
         what = f"{duration_s:g} s" if duration_s is not None else "until Ctrl-C"

@@ -39,7 +39,7 @@ class PlannerParts:
 
 
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
-                 model_path: str | None = None) -> PlannerParts:
+                 model_path: str | None = None, recipe: str = "quadrature") -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(lambda state, _gait: stand.plan(state))
@@ -50,8 +50,12 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
     if mode == "vae":
         from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
-        config = VaePlannerConfig() if model_path is None else VaePlannerConfig(Path(model_path))
+        paths = {} if model_path is None else {"model_path": Path(model_path)}
+        config = VaePlannerConfig(recipe=recipe, **paths)
         vae = VaePlanner(config, get_robot(robot))
+        log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
+                 "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
+                 vae.latent.drive_dim)
         return PlannerParts(vae.plan, vae.observe, vae.latent_message)
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
@@ -99,7 +103,7 @@ def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None
 
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
-         model_path: str | None = None) -> None:
-    parts = make_planner(mode, robot, stand_config, model_path)
+         model_path: str | None = None, recipe: str = "quadrature") -> None:
+    parts = make_planner(mode, robot, stand_config, model_path, recipe)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         run_planner(runtime, parts, mode)

@@ -2,8 +2,10 @@
 
 Each tick: push the measured state into the 400 Hz feature buffer; encode the window X_k (N = 80
 states at 200 Hz) to the posterior mean z_k; overwrite z_k[d] with the drive signal of the current
-gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`), and the dims in
-quadrature with it with the same phase (:mod:`shared.latent_phase`, ours); low-pass the latent
+gait parameters (z[d] = offset + sign · A sin³ φ, :mod:`shared.drive_signal`) and, with the
+``quadrature`` recipe (ours), the dims in quadrature with it from the same phase
+(:mod:`shared.latent_phase`); with the ``paper`` recipe z[d] alone, the encoder infers the rest
+from the robot's real state history (§III). Then low-pass the latent
 trajectory with a 2nd-order Butterworth at 10 Hz (§IV-C); decode z ⊕ (vx, vy, wz) into the current
 and the next 19 states; turn them into the references the WBC tracks:
 
@@ -43,6 +45,7 @@ from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
+RECIPES = ("paper", "quadrature")
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 
 
@@ -57,10 +60,15 @@ class VaePlannerConfig:
     # Polynomial degree of the fit that smooths each decoded horizon before differentiating it
     # (ours: see HorizonFit); 3 = cubic over the 20 rows.
     horizon_fit_degree: int = 3
-    # Also write the latent dims in quadrature with the drive from the drive's phase
-    # (shared.latent_phase; ours): False = z[d] alone, as the paper does (§III-B), which holds
-    # the shipped models near the dataset's cadence.
-    drive_phase_dims: bool = True
+    # Which latent dims the planner writes: "paper" = z[d] alone (§III-B), the encoder infers the
+    # trot dims from the state history; "quadrature" (ours) = z[d] and the dims in quadrature
+    # with it from the drive's phase (shared.latent_phase), which the shipped models need to
+    # leave the dataset's cadence.
+    recipe: str = "quadrature"
+
+    def __post_init__(self) -> None:
+        if self.recipe not in RECIPES:
+            raise ValueError(f"recipe must be one of {RECIPES}, not {self.recipe!r}")
 
 
 class VaePlanner:
@@ -84,13 +92,16 @@ class VaePlanner:
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
         self.drive = DriveSignal(RATE_HZ, self.latent.drive_calibration())
-        self.phase = LatentPhase.from_latent(self.latent) if config.drive_phase_dims else None
+        self.phase = (LatentPhase.from_latent(self.latent) if config.recipe == "quadrature"
+                      else None)
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
         self._observed_k = -1  # tick of the newest observed state
         self._planned_k = -1  # tick of the last VAE plan
         self.last_z: np.ndarray | None = None  # filtered latent of the last plan (for logs)
+        self.last_z_encoded: np.ndarray | None = None  # the encoder's output, before writing
+        self.last_z_written: np.ndarray | None = None  # after writing, before the low-pass
         self.last_drive = 0.0
         self._fit: HorizonFit | None = None
 
@@ -102,6 +113,12 @@ class VaePlanner:
         self._observed_k = -1
         self._planned_k = -1
 
+    @property
+    def written_dims(self) -> tuple[int, ...]:
+        """The latent dims the planner overwrites (the encoder's value is used for the rest)."""
+        phase_dims = self.phase.dims if self.phase is not None else ()
+        return (self.latent.drive_dim, *phase_dims)
+
     def latent_message(self, seq: int) -> PlannerLatent | None:
         """The latent of the last VAE plan (None while standing up), for ``planner/latent``."""
         if self.last_z is None or self._planned_k < 0:
@@ -109,7 +126,9 @@ class VaePlanner:
         return PlannerLatent(k=self._planned_k, seq=seq, drive=float(self.last_drive),
                              z=np.asarray(self.last_z, dtype=float),
                              drive_dim=self.latent.drive_dim,
-                             trot_dim=-1 if self.latent.trot_dim is None else self.latent.trot_dim)
+                             trot_dim=-1 if self.latent.trot_dim is None else self.latent.trot_dim,
+                             recipe=self.config.recipe,
+                             z_encoded=np.asarray(self.last_z_encoded, dtype=float))
 
     def observe(self, state: RobotState) -> None:
         """Add a state to the encoder's 400 Hz buffer (a state already seen is ignored)."""
@@ -132,9 +151,11 @@ class VaePlanner:
             phase_rad = self.drive.phase_unwrapped_rad  # the phase of this tick's drive value
             drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
         z = mu.astype(np.float64)
+        self.last_z_encoded = z.copy()
         z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive
         if self.phase is not None:
             self.phase.write(z, phase_rad, gait.amplitude)
+        self.last_z_written = z
         for _ in range(ticks):
             z_filtered = self.filter.step(z)
         self.last_z, self.last_drive = z_filtered, drive

@@ -17,7 +17,14 @@ from typing import IO, Any
 
 from mcap.writer import CompressionType, Writer
 
-from vaeloco.shared.messages import SCHEMAS, MessageError, decode, json_schema, to_json_obj
+from vaeloco.shared.messages import (
+    SCHEMAS,
+    MessageError,
+    PlannerLatent,
+    decode,
+    json_schema,
+    to_json_obj,
+)
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 RAW_SCHEMA = "vaeloco.Raw"
@@ -57,6 +64,7 @@ class McapLogWriter:
         self._channels: dict[tuple[str, str], ChannelInfo] = {}
         self.message_count = 0
         self.closed = False
+        self._planner_recipe: str | None = None
 
     def _schema_id(self, name: str) -> int:
         if name not in self._schema_ids:
@@ -85,6 +93,8 @@ class McapLogWriter:
         except MessageError as exc:
             obj = _raw_obj(payload, str(exc))
             schema, sequence = RAW_SCHEMA, None
+        if schema == PlannerLatent.SCHEMA and obj["recipe"] != self._planner_recipe:
+            self._record_planner(topic, obj)
         info = self._channel(topic, schema)
         if not isinstance(sequence, int) or not 0 <= sequence < 2**32:
             sequence = info.next_sequence
@@ -93,6 +103,15 @@ class McapLogWriter:
                                  data=json.dumps(obj, separators=(",", ":")).encode(),
                                  publish_time=publish_time_ns or log_time_ns, sequence=sequence)
         self.message_count += 1
+
+    def _record_planner(self, topic: str, latent: dict[str, Any]) -> None:
+        """A ``vaeloco.planner`` metadata record when the VAE planner's recipe first shows (or
+        changes): which latent recipe the run's plans were decoded with."""
+        self._planner_recipe = latent["recipe"]
+        self._writer.add_metadata("vaeloco.planner", {
+            "topic": topic, "recipe": latent["recipe"], "from_k": str(latent["k"]),
+            "drive_dim": str(latent["drive_dim"]), "trot_dim": str(latent["trot_dim"]),
+            "latent_size": str(len(latent["z"]))})
 
     def flush(self) -> None:
         self._stream.flush()
