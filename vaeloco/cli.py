@@ -387,6 +387,31 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
                f"written to {result['path']}")
 
 
+@main.command("evaluate")
+@click.argument("model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                required=False)
+@robot_option
+@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+              show_default=True, help="Latent recipe of the VAE planner.")
+@click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: runs/evaluate/<model>_<recipe>).")
+def evaluate_command(model_path: Path | None, robot: str, recipe: str, quick: bool,
+                     out_dir: Path | None) -> None:
+    """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
+    walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
+    from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
+    from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+    model_path = model_path or DEFAULT_MODEL
+    config = (EvaluationConfig.quick if quick else EvaluationConfig)(robot=robot, recipe=recipe)
+    result = evaluate(model_path, config)
+    out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}"
+    path = write_evaluation(result, out_dir)
+    click.echo(markdown(result))
+    click.echo(f"written: {path} (+ .md, .png)")
+
+
 @main.group()
 def experiment() -> None:
     """The monitor's experiments (paper §V-H, §V-I), in-process, lockstep."""

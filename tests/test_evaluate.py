@@ -1,0 +1,41 @@
+"""`vaeloco evaluate`: the phase-lag fit on known signals, and a short closed-loop evaluation of
+the shipped checkpoint whose rows are measured from the sim."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vaeloco.evaluate import EvaluationConfig, evaluate, trot_phase_lag, write_evaluation
+from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+
+@pytest.mark.parametrize("lag_deg", [90.0, -90.0, 30.0, 170.0])
+def test_phase_lag_fit_recovers_a_known_lag(lag_deg: float) -> None:
+    rng = np.random.default_rng(0)
+    # a drive phase that holds at multiples of pi (full support), as the drive signal's does
+    phase = np.cumsum(np.where(rng.random(4000) < 0.8, 0.02, 0.0))
+    trot = 0.9 * np.sin(phase + math.radians(lag_deg)) + 0.3 + 0.05 * rng.standard_normal(4000)
+    fit = trot_phase_lag(phase, trot)
+    assert fit["lag_deg"] == pytest.approx(lag_deg, abs=2.0)
+    assert fit["amplitude"] == pytest.approx(0.9, rel=0.05) and fit["r2"] > 0.9
+
+
+def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:
+    config = EvaluationConfig.quick(swings_s=(0.5, 0.25))
+    result = evaluate(DEFAULT_MODEL, config, progress=False)
+    by_swing = {row["swing_s"]: row for row in result["swings"]}
+    for swing_s in (0.5, 0.25):
+        row = by_swing[swing_s]
+        assert row["fell"] is None and row["swings"] >= 4
+        assert abs(row["measured_swing_s"] / swing_s - 1.0) < 0.2, row
+    assert result["walks_swing_range_s"] == [0.25, 0.5]
+    assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
+    assert result["vx"]["measured"] > 0.15 and result["wz"]["measured"] > 0.2
+    path = write_evaluation(result, tmp_path)
+    assert json.loads(path.read_text())["config"]["recipe"] == "quadrature"
+    assert (tmp_path / "evaluation.md").read_text().startswith("# Closed-loop evaluation")
+    assert (tmp_path / "evaluation.png").stat().st_size > 10_000

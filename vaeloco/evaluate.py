@@ -1,0 +1,349 @@
+"""Closed-loop evaluation of a VAE checkpoint: ``vaeloco evaluate MODEL [--recipe paper]``.
+
+In one process, lockstep (sim + VAE planner + WBC + operator: :class:`VaeLoop`), each row a
+fresh run from the standing pose that first trots at the dataset's gait (swing 0.5 s, stance
+0.075 s) for ``warmup_s``, then asks the operator for the row's gait (rate-limited as over
+Zenoh), settles and measures. Everything is measured from the sim's RobotState (contacts from
+the foot forces, the base twist and height); the trot dimension's phase is measured from the
+*encoder's* output (``VaePlanner.last_z_encoded``), not from what the planner wrote.
+
+Rows:
+- one per commanded swing (0.6 ... 0.1 s): fell or not, measured swing median and error; the
+  swing range that walks (no fall, median within ``walk_tolerance`` of the command);
+- stance 0 at swing 0.25 s: the median full-support time;
+- amplitude 0 -> stand (no foot lifts in the last second), then the amplitude back -> trot;
+- a mid-swing change 0.25 -> 0.125 s requested while a pair is half-way through its swing;
+- twist tracking: vx 0.3 m/s and wz 0.4 rad/s at swing 0.25 s (mean over the steady part);
+- per swing row: the encoder's trot dim against the drive phase phi, z_trot ~ a sin(phi + lag)
+  (the paper's "90 degrees out of phase", §III-A), with the lag at the dataset's cadence the
+  reference.
+
+Writes ``evaluation.json``, ``evaluation.md`` and ``evaluation.png`` to the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from vaeloco.services.planner import expert_metrics
+from vaeloco.services.planner.vae_loop import DT_S, VaeLoop
+from vaeloco.services.planner.vae_planner import VaePlannerConfig
+from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.vae_model import load_model
+
+DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the dataset (§IV-A)
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    robot: str = "anymal_b"
+    recipe: str = "quadrature"
+    swings_s: tuple[float, ...] = (0.6, 0.5, 0.4, 0.3125, 0.25, 0.2, 0.15, 0.125, 0.1)
+    warmup_s: float = 3.0  # trotting at the dataset's gait before each row's request
+    settle_s: float = 2.0  # after a request, before measuring
+    measure_s: float = 5.0
+    walk_tolerance: float = 0.15  # |measured / commanded - 1| for a swing that "walks"
+    vx_mps: float = 0.3
+    wz_radps: float = 0.4
+    operating_swing_s: float = 0.25  # the paper's operating cadence for the other rows (§V)
+    seed: int = 0
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> EvaluationConfig:
+        """A small budget (about a minute): three cadences, short windows."""
+        return cls(**{"swings_s": (0.5, 0.25, 0.15), "warmup_s": 2.0, "settle_s": 1.5,
+                      "measure_s": 2.5, **overrides})
+
+
+@dataclass
+class Trace:
+    """Per-tick measurements of one run (from the sim) and the planner's drive / encoder."""
+
+    t: list[float] = field(default_factory=list)
+    contact: list[np.ndarray] = field(default_factory=list)
+    height: list[float] = field(default_factory=list)
+    twist: list[np.ndarray] = field(default_factory=list)
+    phase: list[float] = field(default_factory=list)
+    trot_encoded: list[float] = field(default_factory=list)
+
+    def arrays(self, since_s: float = -math.inf) -> dict[str, np.ndarray]:
+        t = np.asarray(self.t)
+        keep = t >= since_s
+        return {"t": t[keep], "contact": np.asarray(self.contact)[keep],
+                "height": np.asarray(self.height)[keep], "twist": np.asarray(self.twist)[keep],
+                "phase": np.asarray(self.phase)[keep],
+                "trot_encoded": np.asarray(self.trot_encoded)[keep]}
+
+
+class Run:
+    """A fresh closed loop that trots at the dataset's gait first."""
+
+    def __init__(self, model_path: Path, config: EvaluationConfig) -> None:
+        self.loop = VaeLoop(config.robot, seed=config.seed,
+                            planner_config=VaePlannerConfig(model_path=Path(model_path),
+                                                            recipe=config.recipe))
+        self.latent = self.loop.planner.latent
+        self.amplitude = float(self.latent.drive_amplitude)
+        self.trace = Trace()
+        self.fell: str | None = None
+        self.loop.request(amplitude=self.amplitude, **DATASET_GAIT)
+        self.advance(config.warmup_s)
+
+    @property
+    def t_s(self) -> float:
+        return float(self.loop.state.t)
+
+    def advance(self, seconds: float) -> bool:
+        """Step for ``seconds`` of robot time, recording; False once the robot has fallen."""
+        planner = self.loop.planner
+        trot_dim = self.latent.trot_dim
+        for _ in range(round(seconds / DT_S)):
+            if self.fell is not None:
+                return False
+            self.loop.step()
+            state = self.loop.state
+            self.trace.t.append(float(state.t))
+            self.trace.contact.append(np.asarray(state.contact, dtype=float))
+            self.trace.height.append(float(state.base_pos_world[2]))
+            self.trace.twist.append(np.asarray(state.base_twist_base, dtype=float))
+            self.trace.phase.append(planner.drive.phase_unwrapped_rad)
+            encoded = planner.last_z_encoded
+            self.trace.trot_encoded.append(
+                math.nan if encoded is None or trot_dim is None else float(encoded[trot_dim]))
+            self.fell = self.loop.fall_reason()
+        return self.fell is None
+
+
+def swing_median_s(contact: np.ndarray) -> tuple[float, int]:
+    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    return (float(np.median(swings)) if swings.size else math.nan), int(swings.size)
+
+
+def trot_phase_lag(phase_rad: np.ndarray, trot: np.ndarray) -> dict[str, float]:
+    """Fit trot = a sin(phi + lag) + c over the drive phase phi: lag [deg], a, and the fit's R²."""
+    keep = np.isfinite(trot)
+    if keep.sum() < 50:
+        return {"lag_deg": math.nan, "amplitude": math.nan, "r2": math.nan}
+    phi, y = phase_rad[keep], trot[keep]
+    basis = np.column_stack([np.sin(phi), np.cos(phi), np.ones_like(phi)])
+    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    residual = y - basis @ coef
+    r2 = 1.0 - float(residual.var() / y.var()) if y.var() > 0 else math.nan
+    return {"lag_deg": math.degrees(math.atan2(coef[1], coef[0])),
+            "amplitude": float(math.hypot(coef[0], coef[1])), "r2": r2}
+
+
+def swing_row(model_path: Path, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
+    run = Run(model_path, config)
+    run.loop.request(swing_s=swing_s)
+    run.advance(config.settle_s)
+    start = run.t_s
+    run.advance(config.measure_s)
+    data = run.trace.arrays(since_s=start)
+    median, count = swing_median_s(data["contact"])
+    error = median / swing_s - 1.0 if math.isfinite(median) else math.nan
+    phase = trot_phase_lag(data["phase"], data["trot_encoded"])
+    walks = run.fell is None and count >= 4 and abs(error) <= config.walk_tolerance
+    return {"swing_s": swing_s, "fell": run.fell, "swings": count, "measured_swing_s": median,
+            "error": error, "walks": bool(walks), "min_height_m": float(data["height"].min()),
+            "trot_lag_deg": phase["lag_deg"], "trot_amplitude": phase["amplitude"],
+            "trot_fit_r2": phase["r2"]}
+
+
+def stance_zero_row(model_path: Path, config: EvaluationConfig) -> dict[str, Any]:
+    run = Run(model_path, config)
+    run.loop.request(swing_s=config.operating_swing_s, stance_s=0.0)
+    run.advance(config.settle_s + 1.0)  # the stance ramp is slower than the swing's
+    start = run.t_s
+    run.advance(config.measure_s)
+    data = run.trace.arrays(since_s=start)
+    full = expert_metrics.full_stance_durations_s(data["contact"], DT_S)
+    return {"swing_s": config.operating_swing_s, "stance_s": 0.0, "fell": run.fell,
+            "full_support_median_s": float(np.median(full)) if full.size else math.nan,
+            "full_supports": int(full.size)}
+
+
+def stand_and_resume_row(model_path: Path, config: EvaluationConfig) -> dict[str, Any]:
+    run = Run(model_path, config)
+    run.loop.request(swing_s=config.operating_swing_s)
+    run.advance(config.settle_s)
+    run.loop.request(amplitude=0.0)
+    run.advance(3.0)
+    standing = run.trace.arrays(since_s=run.t_s - 1.0)
+    lifts = int((standing["contact"] < 0.5).any(axis=1).sum())
+    run.loop.request(amplitude=run.amplitude)
+    resume_start = run.t_s
+    run.advance(config.measure_s)
+    resumed = run.trace.arrays(since_s=resume_start + 1.0)
+    median, count = swing_median_s(resumed["contact"])
+    return {"fell": run.fell, "stands": lifts == 0, "ticks_with_a_foot_up_standing": lifts,
+            "resumes": run.fell is None and count >= 4, "swings_after_resume": count,
+            "measured_swing_after_resume_s": median}
+
+
+def mid_swing_row(model_path: Path, config: EvaluationConfig, from_s: float = 0.25,
+                  to_s: float = 0.125) -> dict[str, Any]:
+    run = Run(model_path, config)
+    run.loop.request(swing_s=from_s)
+    run.advance(config.settle_s)
+    # wait until a foot has been in the air for half the swing, then ask for the new cadence
+    for _ in range(round(2.0 * from_s / DT_S)):
+        air = np.asarray(run.trace.contact[-round(0.5 * from_s / DT_S):]) < 0.5
+        if air.all(axis=0).any() or run.fell is not None:
+            break
+        run.advance(DT_S)
+    changed_at = run.t_s
+    run.loop.request(swing_s=to_s)
+    run.advance(config.settle_s + config.measure_s)
+    after = run.trace.arrays(since_s=changed_at + config.settle_s)
+    median, count = swing_median_s(after["contact"])
+    return {"from_swing_s": from_s, "to_swing_s": to_s, "requested_at_s": changed_at,
+            "fell": run.fell, "measured_swing_s": median, "swings": count,
+            "error": median / to_s - 1.0 if math.isfinite(median) else math.nan}
+
+
+def twist_row(model_path: Path, config: EvaluationConfig, axis: str) -> dict[str, Any]:
+    run = Run(model_path, config)
+    command = config.vx_mps if axis == "vx" else config.wz_radps
+    run.loop.request(swing_s=config.operating_swing_s, **{axis: command})
+    run.advance(config.settle_s + 1.0)
+    start = run.t_s
+    run.advance(config.measure_s)
+    data = run.trace.arrays(since_s=start)
+    column = 0 if axis == "vx" else 5
+    measured = float(data["twist"][:, column].mean()) if len(data["t"]) else math.nan
+    return {"axis": axis, "commanded": command, "measured": measured, "fell": run.fell,
+            "error": measured / command - 1.0}
+
+
+def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None = None,
+             progress: bool = True) -> dict[str, Any]:
+    """Every row of the evaluation (module docstring) for one checkpoint and recipe."""
+    config = config or EvaluationConfig()
+    model_path = Path(model_path)
+    jobs: list[tuple[str, Any]] = [(f"swing {s:g} s", lambda s=s: swing_row(model_path, config, s))
+                                   for s in config.swings_s]
+    jobs += [("stance 0", lambda: stance_zero_row(model_path, config)),
+             ("stand and resume", lambda: stand_and_resume_row(model_path, config)),
+             ("mid-swing change", lambda: mid_swing_row(model_path, config)),
+             ("vx", lambda: twist_row(model_path, config, "vx")),
+             ("wz", lambda: twist_row(model_path, config, "wz"))]
+    rows: dict[str, Any] = {"swings": []}
+    bar = tqdm(jobs, desc=f"evaluate ({config.recipe})", disable=not progress)
+    for name, job in bar:
+        bar.set_postfix_str(name)
+        row = job()
+        if name.startswith("swing"):
+            rows["swings"].append(row)
+        else:
+            rows[name.replace(" ", "_").replace("-", "_")] = row
+    walking = [r["swing_s"] for r in rows["swings"] if r["walks"]]
+    model = load_model(model_path)
+    latent = model.latent
+    return {
+        "model": str(model_path), "model_steps": model.card.get("steps"),
+        "config": asdict(config),
+        "walks_swing_range_s": [min(walking), max(walking)] if walking else None,
+        "dataset_trot_lag_deg": math.degrees(latent.trot_phase_rad)
+        if latent is not None and latent.trot_dim is not None else None,
+        **rows,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The evaluation as a markdown table (what BENCHMARKS.md quotes)."""
+    cfg = result["config"]
+    lines = [f"# Closed-loop evaluation: {Path(result['model']).parent.name} "
+             f"({result['model_steps']} steps), recipe `{cfg['recipe']}`", "",
+             f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %): "
+             f"{result['walks_swing_range_s']} s. Trot dim lag to the drive at the dataset's "
+             f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°.", "",
+             "| swing cmd [s] | fell | swings | measured [s] | error | walks | encoder trot lag "
+             "[°] | trot amplitude | fit R² |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in result["swings"]:
+        lines.append(f"| {r['swing_s']:g} | {r['fell'] or 'no'} | {r['swings']} | "
+                     f"{_fmt(r['measured_swing_s'])} | {_fmt(100 * r['error'], 1)} % | "
+                     f"{_fmt(r['walks'])} | {_fmt(r['trot_lag_deg'], 1)} | "
+                     f"{_fmt(r['trot_amplitude'])} | {_fmt(r['trot_fit_r2'], 2)} |")
+    s0, st, mid = result["stance_0"], result["stand_and_resume"], result["mid_swing_change"]
+    vx, wz = result["vx"], result["wz"]
+    lines += ["",
+              f"- stance 0 at swing {s0['swing_s']:g} s: full support median "
+              f"{_fmt(1e3 * s0['full_support_median_s'], 1)} ms over {s0['full_supports']} "
+              f"(fell: {s0['fell'] or 'no'})",
+              f"- amplitude 0: stands {_fmt(st['stands'])} ({st['ticks_with_a_foot_up_standing']} "
+              f"ticks with a foot up in the last second); back: resumes {_fmt(st['resumes'])}, "
+              f"swing {_fmt(st['measured_swing_after_resume_s'])} s (fell: {st['fell'] or 'no'})",
+              f"- mid-swing {mid['from_swing_s']:g} → {mid['to_swing_s']:g} s: measured "
+              f"{_fmt(mid['measured_swing_s'])} s ({_fmt(100 * mid['error'], 1)} %), fell: "
+              f"{mid['fell'] or 'no'}",
+              f"- twist: vx {_fmt(vx['measured'])} m/s for {vx['commanded']:g} "
+              f"({_fmt(100 * vx['error'], 1)} %), wz {_fmt(wz['measured'])} rad/s for "
+              f"{wz['commanded']:g} ({_fmt(100 * wz['error'], 1)} %)", ""]
+    return "\n".join(lines)
+
+
+def plot(result: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["swings"]
+    commanded = np.array([r["swing_s"] for r in rows])
+    measured = np.array([r["measured_swing_s"] for r in rows], dtype=float)
+    walks = np.array([r["walks"] for r in rows])
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    line = np.linspace(0.1, 0.6, 2)
+    ax1.plot(line, line, "k:", lw=1, label="commanded")
+    ax1.fill_between(line, line * (1 - result["config"]["walk_tolerance"]),
+                     line * (1 + result["config"]["walk_tolerance"]), color="0.9")
+    ax1.plot(commanded[walks], measured[walks], "o", color="tab:green", label="walks")
+    ax1.plot(commanded[~walks], measured[~walks], "x", color="tab:red", label="does not")
+    ax1.set_xlabel("commanded swing [s]")
+    ax1.set_ylabel("measured swing (median) [s]")
+    ax1.legend()
+    lag = np.array([r["trot_lag_deg"] for r in rows], dtype=float)
+    ax2.axhspan(60, 120, color="0.9")
+    ax2.axhspan(-120, -60, color="0.9")
+    ax2.plot(commanded, lag, "o-")
+    if result["dataset_trot_lag_deg"] is not None:
+        ax2.axhline(result["dataset_trot_lag_deg"], color="k", ls=":", label="held-out data")
+        ax2.legend()
+    ax2.set_xlabel("commanded swing [s]")
+    ax2.set_ylabel("encoder trot dim lag to the drive [°]")
+    ax2.set_ylim(-180, 180)
+    fig.suptitle(f"{Path(result['model']).parent.name}, {result['model_steps']} steps, "
+                 f"recipe {result['config']['recipe']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_evaluation(result: dict[str, Any], out_dir: Path) -> Path:
+    """evaluation.json, evaluation.md and evaluation.png in ``out_dir``; returns the JSON path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "evaluation.json"
+    path.write_text(json.dumps(result, indent=2, default=float) + "\n")
+    (out_dir / "evaluation.md").write_text(markdown(result))
+    plot(result, out_dir / "evaluation.png")
+    return path
