@@ -87,3 +87,25 @@ def test_states_load_back_as_episode_arrays(tmp_path):
     assert episode.ticks == 50
     np.testing.assert_allclose(episode["q"][:, 0], 0.01 * np.arange(50))
     np.testing.assert_array_equal(episode["k"], np.arange(50))
+
+
+def planner_latent(k: int, recipe: str) -> bytes:
+    from vaeloco.shared.messages import PlannerLatent
+
+    return encode(PlannerLatent(k=k, seq=k, drive=0.5, z=np.zeros(6), drive_dim=1, trot_dim=3,
+                                recipe=recipe, z_encoded=np.full(6, 0.1)))
+
+
+def test_the_planners_recipe_is_a_metadata_record(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = McapLogWriter(path)
+    topic = "vaeloco/anymal_b/planner/latent"
+    for k, recipe in ((1, "paper"), (2, "paper"), (3, "quadrature")):
+        writer.write(topic, planner_latent(k, recipe), log_time_ns=k)
+    writer.close()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        records = [m.metadata for m in reader.iter_metadata() if m.name == "vaeloco.planner"]
+        latents = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=[topic])]
+    assert [(r["recipe"], r["from_k"]) for r in records] == [("paper", "1"), ("quadrature", "3")]
+    assert records[0]["drive_dim"] == "1" and latents[0]["z_encoded"] == [0.1] * 6
