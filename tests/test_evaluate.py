@@ -9,7 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from vaeloco.evaluate import EvaluationConfig, evaluate, trot_phase_lag, write_evaluation
+from vaeloco.evaluate import (
+    EvaluationConfig,
+    evaluate,
+    trot_phase_lag,
+    walking_range,
+    write_evaluation,
+)
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 
@@ -22,6 +28,14 @@ def test_phase_lag_fit_recovers_a_known_lag(lag_deg: float) -> None:
     fit = trot_phase_lag(phase, trot)
     assert fit["lag_deg"] == pytest.approx(lag_deg, abs=2.0)
     assert fit["amplitude"] == pytest.approx(0.9, rel=0.05) and fit["r2"] > 0.9
+
+
+def test_walking_range_is_the_unbroken_run_around_the_datasets_cadence() -> None:
+    walks = {0.6: True, 0.5: True, 0.4: True, 0.3125: False, 0.25: True, 0.125: True}
+    rows = [{"swing_s": s, "walks": w} for s, w in walks.items()]
+    assert walking_range(rows) == [0.4, 0.6]
+    rows[1]["walks"] = False  # the dataset's own cadence fails: no range
+    assert walking_range(rows) is None
 
 
 def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:

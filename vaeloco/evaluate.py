@@ -141,6 +141,24 @@ def trot_phase_lag(phase_rad: np.ndarray, trot: np.ndarray) -> dict[str, float]:
             "amplitude": float(math.hypot(coef[0], coef[1])), "r2": r2}
 
 
+def walking_range(rows: list[dict[str, Any]]) -> list[float] | None:
+    """[lowest, highest] commanded swing of the unbroken run of walking rows that holds the one
+    closest to the dataset's swing (rows in any order); None if that one does not walk."""
+    ordered = sorted(rows, key=lambda r: r["swing_s"])
+    if not ordered:
+        return None
+    home = min(range(len(ordered)),
+               key=lambda i: abs(ordered[i]["swing_s"] - DATASET_GAIT["swing_s"]))
+    if not ordered[home]["walks"]:
+        return None
+    low = high = home
+    while low > 0 and ordered[low - 1]["walks"]:
+        low -= 1
+    while high < len(ordered) - 1 and ordered[high + 1]["walks"]:
+        high += 1
+    return [ordered[low]["swing_s"], ordered[high]["swing_s"]]
+
+
 def swing_row(model_path: Path, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
     run = Run(model_path, config)
     run.loop.request(swing_s=swing_s)
@@ -251,7 +269,8 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
     return {
         "model": str(model_path), "model_steps": model.card.get("steps"),
         "config": asdict(config),
-        "walks_swing_range_s": [min(walking), max(walking)] if walking else None,
+        "walks_swing_range_s": walking_range(rows["swings"]),
+        "walks_at_s": walking,
         "dataset_trot_lag_deg": math.degrees(latent.trot_phase_rad)
         if latent is not None and latent.trot_dim is not None else None,
         **rows,
@@ -274,8 +293,9 @@ def markdown(result: dict[str, Any]) -> str:
     cfg = result["config"]
     lines = [f"# Closed-loop evaluation: {Path(result['model']).parent.name} "
              f"({result['model_steps']} steps), recipe `{cfg['recipe']}`", "",
-             f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %): "
-             f"{result['walks_swing_range_s']} s. Trot dim lag to the drive at the dataset's "
+             f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %) from the "
+             f"dataset's cadence without a gap: {result['walks_swing_range_s']} s; at all: "
+             f"{result['walks_at_s']} s. Trot dim lag to the drive at the dataset's "
              f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°.", "",
              "| swing cmd [s] | fell | swings | measured [s] | error | walks | encoder trot lag "
              "[°] | trot amplitude | fit R² |", "|---|---|---|---|---|---|---|---|---|"]
