@@ -12,6 +12,7 @@ import torch
 from tests.shared.test_features import synthetic_trot_episode
 from vaeloco.shared.vae_model import load_model
 from vaeloco.train import refresh_latent, split_names, train
+from vaeloco.training_curve import plot_curves
 
 TINY = {"latent": 4, "width": 32, "n_states": 8, "stride": 2, "batch": 64}
 
@@ -96,3 +97,5 @@ def test_state_lives_with_the_run_and_milestones_are_kept(dataset: Path, tmp_pat
     final = load_model(out / "model.pt").net.state_dict()
     early = load_model(kept / "model.pt").net.state_dict()
     assert any(not torch.equal(final[k], early[k]) for k in final)  # a copy of step 50, not 150
+    png = plot_curves([out], tmp_path / "curve.png")
+    assert png.stat().st_size > 10_000 and [m["step"] for m in read_metrics(out)] == [50, 100, 150]

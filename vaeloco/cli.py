@@ -521,6 +521,23 @@ def model_info_command(path: Path | None) -> None:
     click.echo(model_info(path or DEFAULT_MODEL))
 
 
+@model.command("curve")
+@click.argument("run_dirs", nargs=-1, required=True,
+                type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("runs/training_curve.png"), show_default=True)
+def model_curve_command(run_dirs: tuple[Path, ...], out: Path) -> None:
+    """Held-out loss and contact accuracy against steps of training run folders."""
+    from vaeloco.training_curve import plot_curves, read_metrics
+
+    for run_dir in run_dirs:
+        last = read_metrics(run_dir)[-1]
+        click.echo(f"{run_dir}: step {last['step']}, held-out MSE/element "
+                   f"{last['val_mse_per_element']:.4f}, contact accuracy "
+                   f"{100 * last['val_contact_accuracy']:.2f} %, {last['wall_s'] / 3600:.2f} h")
+    click.echo(f"plot: {plot_curves(list(run_dirs), out)}")
+
+
 @main.group()
 def gait() -> None:
     """Set or read the gait parameters through the operator."""
