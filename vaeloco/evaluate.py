@@ -54,6 +54,7 @@ class EvaluationConfig:
     vx_mps: float = 0.3
     wz_radps: float = 0.4
     operating_swing_s: float = 0.25  # the paper's operating cadence for the other rows (§V)
+    swings_s_fast: tuple[float, ...] = (0.125,)  # stance 0 here too: the paper's fastest (§V-E)
     seed: int = 0
 
     @classmethod
@@ -176,15 +177,16 @@ def swing_row(model_path: Path, config: EvaluationConfig, swing_s: float) -> dic
             "trot_fit_r2": phase["r2"]}
 
 
-def stance_zero_row(model_path: Path, config: EvaluationConfig) -> dict[str, Any]:
+def stance_zero_row(model_path: Path, config: EvaluationConfig,
+                    swing_s: float) -> dict[str, Any]:
     run = Run(model_path, config)
-    run.loop.request(swing_s=config.operating_swing_s, stance_s=0.0)
+    run.loop.request(swing_s=swing_s, stance_s=0.0)
     run.advance(config.settle_s + 1.0)  # the stance ramp is slower than the swing's
     start = run.t_s
     run.advance(config.measure_s)
     data = run.trace.arrays(since_s=start)
     full = expert_metrics.full_stance_durations_s(data["contact"], DT_S)
-    return {"swing_s": config.operating_swing_s, "stance_s": 0.0, "fell": run.fell,
+    return {"swing_s": swing_s, "stance_s": 0.0, "fell": run.fell,
             "full_support_median_s": float(np.median(full)) if full.size else math.nan,
             "full_supports": int(full.size)}
 
@@ -249,7 +251,10 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
     model_path = Path(model_path)
     jobs: list[tuple[str, Any]] = [(f"swing {s:g} s", lambda s=s: swing_row(model_path, config, s))
                                    for s in config.swings_s]
-    jobs += [("stance 0", lambda: stance_zero_row(model_path, config)),
+    jobs += [("stance 0", lambda: stance_zero_row(model_path, config,
+                                                  config.operating_swing_s)),
+             ("stance 0 fastest", lambda: stance_zero_row(model_path, config,
+                                                          min(config.swings_s_fast))),
              ("stand and resume", lambda: stand_and_resume_row(model_path, config)),
              ("mid-swing change", lambda: mid_swing_row(model_path, config)),
              ("vx", lambda: twist_row(model_path, config, "vx")),
@@ -304,12 +309,14 @@ def markdown(result: dict[str, Any]) -> str:
                      f"{_fmt(r['measured_swing_s'])} | {_fmt(100 * r['error'], 1)} % | "
                      f"{_fmt(r['walks'])} | {_fmt(r['trot_lag_deg'], 1)} | "
                      f"{_fmt(r['trot_amplitude'])} | {_fmt(r['trot_fit_r2'], 2)} |")
-    s0, st, mid = result["stance_0"], result["stand_and_resume"], result["mid_swing_change"]
+    st, mid = result["stand_and_resume"], result["mid_swing_change"]
     vx, wz = result["vx"], result["wz"]
-    lines += ["",
-              f"- stance 0 at swing {s0['swing_s']:g} s: full support median "
-              f"{_fmt(1e3 * s0['full_support_median_s'], 1)} ms over {s0['full_supports']} "
-              f"(fell: {s0['fell'] or 'no'})",
+    lines.append("")
+    for s0 in (result["stance_0"], result["stance_0_fastest"]):
+        lines.append(f"- stance 0 at swing {s0['swing_s']:g} s: full support median "
+                     f"{_fmt(1e3 * s0['full_support_median_s'], 1)} ms over "
+                     f"{s0['full_supports']} (fell: {s0['fell'] or 'no'})")
+    lines += [
               f"- amplitude 0: stands {_fmt(st['stands'])} ({st['ticks_with_a_foot_up_standing']} "
               f"ticks with a foot up in the last second); back: resumes {_fmt(st['resumes'])}, "
               f"swing {_fmt(st['measured_swing_after_resume_s'])} s (fell: {st['fell'] or 'no'})",
