@@ -283,6 +283,14 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
     }
 
 
+def model_name(model_path: str | Path) -> str:
+    """The run's name of a checkpoint: its folder, with the milestone when it is one."""
+    folder = Path(model_path).parent
+    if folder.name.startswith("step_") and folder.parent.name == "milestones":
+        return f"{folder.parent.parent.name} {folder.name}"
+    return folder.name
+
+
 def _fmt(value: Any, digits: int = 3) -> str:
     if value is None:
         return "–"
@@ -296,7 +304,7 @@ def _fmt(value: Any, digits: int = 3) -> str:
 def markdown(result: dict[str, Any]) -> str:
     """The evaluation as a markdown table (what BENCHMARKS.md quotes)."""
     cfg = result["config"]
-    lines = [f"# Closed-loop evaluation: {Path(result['model']).parent.name} "
+    lines = [f"# Closed-loop evaluation: {model_name(result['model'])} "
              f"({result['model_steps']} steps), recipe `{cfg['recipe']}`", "",
              f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %) from the "
              f"dataset's cadence without a gap: {result['walks_swing_range_s']} s; at all: "
@@ -359,7 +367,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     ax2.set_xlabel("commanded swing [s]")
     ax2.set_ylabel("encoder trot dim lag to the drive [°]")
     ax2.set_ylim(-180, 180)
-    fig.suptitle(f"{Path(result['model']).parent.name}, {result['model_steps']} steps, "
+    fig.suptitle(f"{model_name(result['model'])}, {result['model_steps']} steps, "
                  f"recipe {result['config']['recipe']}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
