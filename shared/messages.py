@@ -375,7 +375,11 @@ def _decode_value(name: str, spec: FieldSpec, raw: Any) -> Any:
             raise MessageError(f"field '{name}': expected an integer, got {raw!r}")
         _check_range(name, spec, raw)
         return raw
-    value = float(raw)
+    try:
+        value = float(raw)
+    except OverflowError:
+        raise MessageError(f"field '{name}': an integer of {len(str(abs(raw)))} digits is out of "
+                           "range") from None
     if not math.isfinite(value):
         raise MessageError(f"field '{name}': {value} is not finite")
     _check_range(name, spec, value)
@@ -386,6 +390,8 @@ def _check_header(obj: Any, cls: type[Message] | None) -> type[Message]:
     if not isinstance(obj, dict):
         raise MessageError(f"payload is not a map but {type(obj).__name__}")
     schema = obj.get("schema")
+    if not isinstance(schema, str):
+        raise MessageError(f"schema must be a string, got {type(schema).__name__}")
     if cls is None:
         if schema not in SCHEMAS:
             raise MessageError(f"unknown schema {schema!r}")
@@ -453,6 +459,10 @@ def _parse_json_or_msgpack(payload: bytes) -> Any:
         except MessageError:
             raise
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise MessageError(f"malformed JSON: {exc}") from None
+        except RecursionError:
+            raise MessageError("malformed JSON: nested too deeply") from None
+        except ValueError as exc:  # e.g. an integer of more digits than Python converts
             raise MessageError(f"malformed JSON: {exc}") from None
     return _unpack(payload)
 

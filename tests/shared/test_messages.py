@@ -135,3 +135,20 @@ class TestGaitPatch:
 def test_from_map_fills_nothing_silently():
     with pytest.raises(MessageError, match="missing"):
         from_map({"schema": GaitParams.SCHEMA, "v": 1, "swing_s": 0.3}, GaitParams)
+
+
+HOSTILE_PAYLOADS = {
+    "schema is a list": msgpack.packb({"schema": [], "v": 1}),
+    "schema is a map": msgpack.packb({"schema": {"a": 1}}),
+    "integer of 5000 digits": b'{"swing_s": ' + b"9" * 5000 + b"}",
+    "nested 100000 deep": b"[" * 100_000 + b"]" * 100_000,
+    "integer beyond float": b'{"swing_s": 1' + b"0" * 400 + b"}",
+}
+
+
+@pytest.mark.parametrize("payload", HOSTILE_PAYLOADS.values(), ids=HOSTILE_PAYLOADS.keys())
+def test_hostile_payloads_are_rejected_as_bad_input_not_internal_errors(payload):
+    with pytest.raises(MessageError):
+        decode(payload)
+    with pytest.raises(MessageError):
+        decode_patch(payload, GaitParams)

@@ -109,3 +109,16 @@ def test_the_planners_recipe_is_a_metadata_record(tmp_path):
         latents = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=[topic])]
     assert [(r["recipe"], r["from_k"]) for r in records] == [("paper", "1"), ("quadrature", "3")]
     assert records[0]["drive_dim"] == "1" and latents[0]["z_encoded"] == [0.1] * 6
+
+
+def test_a_map_whose_schema_is_not_a_string_does_not_stop_the_recording(tmp_path):
+    import msgpack
+
+    path = tmp_path / "run.mcap"
+    writer = McapLogWriter(path)
+    writer.write("vaeloco/anymal_b/x/y", msgpack.packb({"schema": []}), 10**9)  # 9 bytes
+    writer.write("vaeloco/anymal_b/operator/gait", encode(GaitParams()), 2 * 10**9)
+    writer.close()
+    counts = {s.topic: (s.schema, s.count) for s in summarize(path)}
+    assert counts["vaeloco/anymal_b/x/y"] == (RAW_SCHEMA, 1)
+    assert counts["vaeloco/anymal_b/operator/gait"] == ("vaeloco.GaitParams", 1)
