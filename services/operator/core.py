@@ -4,6 +4,11 @@ Requests (partial GaitParams) set a *target*; each tick the *effective* paramete
 no faster than :class:`RateLimits` allow, so no step in a request reaches the robot as a step. A
 monitor override patches the swing duration for a while and then expires by itself. A bad request
 is rejected whole and changes nothing.
+
+Standing means standing: amplitude 0 is the stand command, and a twist needs steps. A request that
+leaves the target amplitude at 0 with a non-zero twist is rejected (set an amplitude to walk), and
+a request of amplitude 0 also brings the twist targets to 0 (the base is never dragged over the
+ground by a twist on a standing robot).
 """
 
 from __future__ import annotations
@@ -24,6 +29,9 @@ class RateLimits:
     vx: float = 0.5  # m/s²
     vy: float = 0.5  # m/s²
     wz: float = 1.0  # rad/s²
+
+
+TWIST_FIELDS = ("vx", "vy", "wz")
 
 
 def _approach(current: float, target: float, max_step: float) -> float:
@@ -51,7 +59,13 @@ class OperatorCore:
                 and amplitude > self.max_amplitude:
             raise ValueError(f"field 'amplitude' {amplitude} above the model's calibrated maximum "
                              f"{self.max_amplitude}")
-        self.target = dataclasses.replace(self.target, **fields)
+        target = dataclasses.replace(self.target, **fields)
+        if target.amplitude == 0.0 and "amplitude" in fields:
+            target = dataclasses.replace(target, vx=0.0, vy=0.0, wz=0.0)
+        elif target.amplitude == 0.0 and any(getattr(target, n) != 0.0 for n in TWIST_FIELDS):
+            raise ValueError("a twist needs steps: the target amplitude is 0 (stand); set "
+                             "'amplitude' > 0 in the same or an earlier request to walk")
+        self.target = target
         return self.target
 
     def apply_override(self, override: GaitOverride, now_s: float) -> None:

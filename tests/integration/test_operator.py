@@ -31,8 +31,8 @@ def test_gait_is_set_by_zenoh_put_and_the_cli_and_read_back():
         # reliable, so that is what the README tells users to run.
         out = subprocess.run([ZENOH_CLI, "--mode", "client", "--connect", procs.endpoint, "put",
                               "-k", keys.gait_set,
-                              "-v", '{"swing_s": 0.3, "vx": 0.2}'], capture_output=True,
-                             text=True, timeout=30)
+                              "-v", '{"swing_s": 0.3, "vx": 0.2, "amplitude": 1.0}'],
+                             capture_output=True, text=True, timeout=30)
         assert out.returncode == 0, out.stderr
         time.sleep(1.0)  # the effective gait ramps (0.5 m/s² for vx)
         gait = gait_now(session, keys)

@@ -18,17 +18,17 @@ def settle(core: OperatorCore, seconds: float, now_s: float = 0.0, dt_s: float =
 
 def test_partial_updates_change_only_their_fields():
     core = OperatorCore()
+    core.apply_request(msgpack.packb({"amplitude": 1.5}))
     target = core.apply_request(b'{"swing_s": 0.25, "vx": 0.3}')
     assert target.swing_s == 0.25 and target.vx == 0.3
-    assert target.stance_s == GaitParams().stance_s
-    core.apply_request(msgpack.packb({"amplitude": 1.5}))
+    assert target.stance_s == GaitParams().stance_s and target.amplitude == 1.5
     settle(core, 3.0)
     assert core.gait.amplitude == 1.5 and core.gait.swing_s == 0.25 and core.gait.vx == 0.3
 
 
 def test_effective_gait_ramps_no_faster_than_the_limits():
     core = OperatorCore(limits=RateLimits(vx=0.5))
-    core.apply_request(b'{"vx": 1.0}')
+    core.apply_request(b'{"vx": 1.0, "amplitude": 1.5}')
     values = []
     for i in range(1, 151):
         core.tick(0.02 * i, 0.02)
@@ -59,7 +59,7 @@ def test_amplitude_above_the_models_maximum_is_refused():
                        st.one_of(st.floats(), st.text(max_size=3), st.booleans(), st.none()),
                        min_size=1, max_size=4))
 def test_a_bad_request_is_rejected_whole_and_changes_nothing(fields):
-    core = OperatorCore()
+    core = OperatorCore(GaitParams(amplitude=1.5))  # walking: a twist alone is valid
     before = core.target
     payload = msgpack.packb(fields)
     ranges = GaitParams.field_specs()
@@ -72,3 +72,23 @@ def test_a_bad_request_is_rejected_whole_and_changes_nothing(fields):
         with pytest.raises(MessageError):
             core.apply_request(payload)
         assert core.target is before
+
+
+def test_a_twist_on_a_standing_robot_is_refused_and_changes_nothing():
+    core = OperatorCore()  # amplitude 0: standing
+    before = core.target
+    with pytest.raises(ValueError, match="twist needs steps"):
+        core.apply_request(b'{"vx": 0.3}')
+    assert core.target == before
+    walking = core.apply_request(b'{"vx": 0.3, "amplitude": 1.5}')  # both at once: walks
+    assert walking.vx == 0.3 and walking.amplitude == 1.5
+
+
+def test_coming_to_stand_brings_the_twist_to_zero():
+    core = OperatorCore()
+    core.apply_request(b'{"amplitude": 1.5, "vx": 0.3, "wz": 0.4}')
+    settle(core, 3.0)
+    stand = core.apply_request(b'{"amplitude": 0}')
+    assert (stand.vx, stand.vy, stand.wz, stand.amplitude) == (0.0, 0.0, 0.0, 0.0)
+    settle(core, 3.0, now_s=3.0)
+    assert core.gait.vx == 0.0 and core.gait.wz == 0.0
