@@ -12,6 +12,7 @@ import pytest
 from vaeloco.evaluate import (
     EvaluationConfig,
     evaluate,
+    summary_row,
     trot_phase_lag,
     walking_range,
     write_evaluation,
@@ -49,6 +50,8 @@ def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:
     assert result["walks_swing_range_s"] == [0.25, 0.5]
     assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
     assert result["vx"]["measured"] > 0.15 and result["wz"]["measured"] > 0.2
+    row = summary_row(result)
+    assert "| quadrature | 0.25–0.5 |" in row and row.count("|") == 11
     path = write_evaluation(result, tmp_path)
     assert json.loads(path.read_text())["config"]["recipe"] == "quadrature"
     assert (tmp_path / "evaluation.md").read_text().startswith("# Closed-loop evaluation")

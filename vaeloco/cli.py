@@ -527,7 +527,10 @@ def model_info_command(path: Path | None) -> None:
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("runs/training_curve.png"), show_default=True)
 def model_curve_command(run_dirs: tuple[Path, ...], out: Path) -> None:
-    """Held-out loss and contact accuracy against steps of training run folders."""
+    """Held-out loss and contact accuracy against steps of training run folders, and the
+    closed-loop evaluations of their milestones (`vaeloco evaluate ... --out
+    RUN/milestones/step_N/evaluate_RECIPE`)."""
+    from vaeloco.evaluate import milestone_table
     from vaeloco.training_curve import plot_curves, read_metrics
 
     for run_dir in run_dirs:
@@ -535,6 +538,9 @@ def model_curve_command(run_dirs: tuple[Path, ...], out: Path) -> None:
         click.echo(f"{run_dir}: step {last['step']}, held-out MSE/element "
                    f"{last['val_mse_per_element']:.4f}, contact accuracy "
                    f"{100 * last['val_contact_accuracy']:.2f} %, {last['wall_s'] / 3600:.2f} h")
+        table = milestone_table(run_dir)
+        if table is not None:
+            click.echo(table)
     click.echo(f"plot: {plot_curves(list(run_dirs), out)}")
 
 

@@ -382,3 +382,48 @@ def write_evaluation(result: dict[str, Any], out_dir: Path) -> Path:
     (out_dir / "evaluation.md").write_text(markdown(result))
     plot(result, out_dir / "evaluation.png")
     return path
+
+
+SUMMARY_SWINGS_S = (0.3125, 0.25, 0.15, 0.125)  # the paper's cadence sweep (§V-E)
+
+
+def summary_row(result: dict[str, Any]) -> str:
+    """One markdown row of an evaluation: steps, recipe, walking range, swing errors at the
+    paper's cadences, full support at stance 0 (fastest swing), twist errors, trot lags."""
+    by_swing = {r["swing_s"]: r for r in result["swings"]}
+
+    def error(swing_s: float) -> str:
+        row = by_swing.get(swing_s)
+        if row is None:
+            return "–"
+        return "fell" if row["fell"] else f"{100 * row['error']:+.0f} %"
+
+    def lag(swing_s: float) -> str:
+        row = by_swing.get(swing_s)
+        return "–" if row is None or row["fell"] else f"{row['trot_lag_deg']:.0f}"
+
+    full = result.get("stance_0_fastest") or result["stance_0"]
+    full_text = "fell" if full["fell"] else f"{1e3 * full['full_support_median_s']:.1f}"
+    walks = result["walks_swing_range_s"]
+    twist = " / ".join("fell" if result[a]["fell"] else f"{100 * result[a]['error']:+.0f} %"
+                       for a in ("vx", "wz"))
+    return (f"| {result['model_steps']} | {result['config']['recipe']} | "
+            f"{'–' if walks is None else f'{walks[0]:g}–{walks[1]:g}'} | "
+            + " | ".join(error(s) for s in SUMMARY_SWINGS_S)
+            + f" | {full_text} | {twist} | " + " / ".join(lag(s) for s in (0.3125, 0.25, 0.15))
+            + " |")
+
+
+SUMMARY_HEADER = ("| steps | recipe | walks [s] | "
+                  + " | ".join(f"swing error at {s:g} s" for s in SUMMARY_SWINGS_S)
+                  + " | full support at stance 0, fastest swing [ms] | vx / wz error | encoder "
+                  "trot lag at 0.3125 / 0.25 / 0.15 s [°] |\n" + "|---" * 10 + "|")
+
+
+def milestone_table(run_dir: Path) -> str | None:
+    """The summary rows of every evaluation under ``run_dir/milestones`` (None if none)."""
+    paths = sorted(Path(run_dir).glob("milestones/step_*/evaluate_*/evaluation.json"))
+    if not paths:
+        return None
+    rows = [summary_row(json.loads(p.read_text())) for p in paths]
+    return "\n".join([SUMMARY_HEADER, *rows])
