@@ -24,8 +24,13 @@ for _ in $(seq 1 50); do
         "http://127.0.0.1:$port/" 2>/dev/null && break
     sleep 0.1
 done
+previous="$(docker image inspect -f '{{.Id}}' "$tag" 2>/dev/null || true)"
 DOCKER_BUILDKIT=0 docker build --network host --tag "$tag" \
     --build-arg BASE_IMAGE=vaeloco-base:bookworm \
     --build-arg PIP_INDEX_ARGS="--no-index --find-links http://127.0.0.1:$port/ --trusted-host 127.0.0.1" \
     .
+# The image this build replaced, now untagged, is not kept (a container still using it keeps it).
+if [ -n "$previous" ] && [ "$previous" != "$(docker image inspect -f '{{.Id}}' "$tag")" ]; then
+    docker image rm "$previous" >/dev/null 2>&1 || true
+fi
 echo "docker/build-offline.sh: $tag, $(docker image inspect -f '{{.Size}}' "$tag") bytes"
