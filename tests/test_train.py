@@ -11,7 +11,7 @@ import torch
 
 from tests.shared.test_features import synthetic_trot_episode
 from vaeloco.shared.vae_model import load_model
-from vaeloco.train import refresh_latent, split_names, train
+from vaeloco.train import load_state, refresh_latent, split_names, train
 from vaeloco.training_curve import plot_curves
 
 TINY = {"latent": 4, "width": 32, "n_states": 8, "stride": 2, "batch": 64}
@@ -75,7 +75,7 @@ def test_resume_continues_step_count_and_rng(dataset: Path, tmp_path) -> None:
     train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", **common)
     resumed = train(dataset, tmp_path / "b", steps=100, work_dir=tmp_path / "wb", **common)
     assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50, 100]
-    state = torch.load(tmp_path / "wb" / "state.pt", weights_only=False)
+    state = load_state(tmp_path / "wb" / "state.pt.xz")
     assert state["step"] == 100
     a, b = load_model(straight).net.state_dict(), load_model(resumed).net.state_dict()
     for key in a:  # same sample order, noise and optimiser state as an uninterrupted run
@@ -89,7 +89,7 @@ def test_state_lives_with_the_run_and_milestones_are_kept(dataset: Path, tmp_pat
     out = tmp_path / "run"
     train(dataset, out, steps=150, eval_every=50, checkpoint_every=100, milestones=(50,),
           seed=1, progress=False, **TINY)
-    state = torch.load(out / "state.pt", weights_only=False)  # beside the model by default
+    state = load_state(out / "state.pt.xz")  # beside the model by default
     assert state["step"] == 150 and state["contact_target"] == "measured"
     kept = out / "milestones" / "step_0000050"
     assert json.loads((kept / "card.json").read_text())["steps"] == 50

@@ -16,15 +16,17 @@ resumed run continues exactly (step count, optimiser, both generators, wall time
 
 Files, all in ``out`` so that a run's folder is the whole run: ``model.pt`` (the checkpoint,
 rewritten at every checkpoint), ``card.json`` and ``card.md`` (model card), ``metrics.jsonl`` (one
-line per evaluation), ``state.pt`` (the resumable training state with the optimiser, replaced
-atomically at every checkpoint: an interruption loses at most one checkpoint interval) and
+line per evaluation), ``state.pt.xz`` (the resumable training state with the optimiser, lzma,
+replaced atomically at every checkpoint: an interruption loses at most one checkpoint interval) and
 ``milestones/step_<N>/`` (checkpoint and card kept at the paper-budget milestones
-:data:`MILESTONES`). The state is small (≈ 20 MB for 125/256), so it can be kept with the run.
+:data:`MILESTONES`). The state is small (18.5 MiB for 125/256, 8.3 MiB for 6/128), so it can be kept with the run.
 """
 
 from __future__ import annotations
 
+import io
 import json
+import lzma
 import math
 import shutil
 import sys
@@ -55,7 +57,22 @@ VAL_EVERY = 10  # every 10th episode is held out (10 %)
 VAL_WINDOWS = 4096  # fixed held-out sample for the metrics
 PAPER_STEPS = 1_000_000  # paper §IV-B: 1e6 training steps
 MILESTONES = (20_000, 100_000, 300_000, 1_000_000)  # checkpoints kept on the way to the budget
-STATE_NAME = "state.pt"
+STATE_NAME = "state.pt.xz"  # lzma: 21.4 -> 18.5 MiB for 125/256 (float32 weights and moments)
+
+
+def save_state(state: dict[str, Any], path: Path) -> None:
+    """The resumable state, lzma-compressed, replaced atomically (a crash keeps the old one)."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(lzma.compress(buffer.getvalue(), preset=6))
+    tmp.replace(path)
+
+
+def load_state(path: Path) -> dict[str, Any]:
+    """A state written by :func:`save_state`."""
+    return torch.load(io.BytesIO(lzma.decompress(Path(path).read_bytes())), map_location="cpu",
+                      weights_only=False)
 
 
 @dataclass
@@ -278,8 +295,7 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
                        gamma=gamma, detach_bce=detach_bce, mse_reduction=mse_reduction,
                        bce_reduction=bce_reduction)
     anchor = AnchorConfig()
-    state = torch.load(state_path, map_location="cpu", weights_only=False) \
-        if resume and state_path.exists() else None
+    state = load_state(state_path) if resume and state_path.exists() else None
     if state is not None:
         config = VaeConfig.from_dict(state["config"])
         anchor = AnchorConfig(**state["anchor"])
@@ -341,13 +357,12 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         metrics_path.write_text("".join(line + "\n" for line in kept))
 
     def save(final: bool, train_avg: dict[str, float], val: dict[str, float]) -> None:
-        torch.save({"config": config.to_dict(), "anchor": anchor.__dict__, "net": net.state_dict(),
+        save_state({"config": config.to_dict(), "anchor": anchor.__dict__, "net": net.state_dict(),
                     "optimizer": optimizer.state_dict(), "sample_gen": sample_gen.get_state(),
                     "noise_gen": noise_gen.get_state(), "step": step, "wall_s": wall_s,
                     "val_names": val_names, "train_names": train_names,
                     "stats_mean": stats.mean.tolist(), "stats_std": stats.std.tolist(),
-                    "contact_target": contact_target, "seed": seed}, work_dir / "state.tmp")
-        (work_dir / "state.tmp").replace(state_path)
+                    "contact_target": contact_target, "seed": seed}, state_path)
         info, nominal_window = discover_latent(net, longest_val, stats)
         card = {"name": name, "config": config.to_dict(), "data": data_info, "steps": step,
                 "target_steps": steps, "final": final, "batch": batch, "lr": lr, "seed": seed,
