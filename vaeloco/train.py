@@ -19,7 +19,8 @@ rewritten at every checkpoint), ``card.json`` and ``card.md`` (model card), ``me
 line per evaluation), ``state.pt.xz`` (the resumable training state with the optimiser, lzma,
 replaced atomically at every checkpoint: an interruption loses at most one checkpoint interval) and
 ``milestones/step_<N>/`` (checkpoint and card kept at the paper-budget milestones
-:data:`MILESTONES`). The state is small (18.5 MiB for 125/256, 8.3 MiB for 6/128), so it can be kept with the run.
+:data:`MILESTONES`). The state is small (18.5 MiB for 125/256, 8.3 MiB for 6/128), so it can be
+kept with the run.
 """
 
 from __future__ import annotations
