@@ -190,6 +190,11 @@ class DisturbanceEvent(Message):
     elbo: float = _float()
 
 
+# Which latent dims the VAE planner writes: "paper" = z[d] only (§III-B); "quadrature" = z[d] and
+# the dims in quadrature with it (ours). The one list every option and contract takes.
+LATENT_RECIPES = ("paper", "quadrature")
+
+
 @dataclass(frozen=True, eq=False)
 class PlannerLatent(Message):
     """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
@@ -203,7 +208,7 @@ class PlannerLatent(Message):
     drive_dim: int = _int()
     trot_dim: int = _int(low=-1)  # -1: the model has no trot dim
     # "paper": only z[drive_dim] is written (§III-B); "quadrature": the phase dims too (ours).
-    recipe: str = _str("paper", "quadrature")
+    recipe: str = _str(*LATENT_RECIPES)
     z_encoded: np.ndarray = _array(ANY)  # the encoder's posterior mean of the window, unwritten
 
 

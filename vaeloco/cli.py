@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from vaeloco.shared.messages import LATENT_RECIPES
 from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
@@ -47,7 +48,7 @@ def main(log_level: str) -> None:
 @click.option("--monitor-respond", is_flag=True,
               help="Let the monitor halve the swing for 1.5 s on a disturbance (default: "
                    "detect only).")
-@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
               show_default=True,
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
@@ -126,7 +127,7 @@ def router(listen: str) -> None:
               help="planner stand: sway frequency, Hz.")
 @click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
               help="planner stand: stand on three legs, lifting this foot 10 cm.")
-@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
               show_default=True, envvar="VAELOCO_RECIPE",
               help="planner (vae): write z[d] only (paper §III-B) or the quadrature phase dims "
                    "too (ours); also $VAELOCO_RECIPE.")
@@ -391,7 +392,7 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @click.argument("model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                 required=False)
 @robot_option
-@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
               show_default=True, help="Latent recipe of the VAE planner.")
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,

@@ -38,14 +38,19 @@ from vaeloco.shared.features import (
     roll_pitch_yaw,
 )
 from vaeloco.shared.latent_phase import LatentPhase
-from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, RobotState
+from vaeloco.shared.messages import (
+    LATENT_RECIPES,
+    GaitParams,
+    Plan,
+    PlannerLatent,
+    RobotState,
+)
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 from vaeloco.shared.robots import Robot, feet_world
 from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
 RATE_HZ = 400.0  # f_c (§III-B)
-RECIPES = ("paper", "quadrature")
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 
 
@@ -67,8 +72,8 @@ class VaePlannerConfig:
     recipe: str = "quadrature"
 
     def __post_init__(self) -> None:
-        if self.recipe not in RECIPES:
-            raise ValueError(f"recipe must be one of {RECIPES}, not {self.recipe!r}")
+        if self.recipe not in LATENT_RECIPES:
+            raise ValueError(f"recipe must be one of {LATENT_RECIPES}, not {self.recipe!r}")
 
 
 class VaePlanner:
