@@ -5,7 +5,8 @@
 # takes its place.)
 #   docker/build-offline.sh
 #   docker-compose -f compose.yaml -f compose.offline.yaml up
-# VAELOCO_PORT picks the router's port on 127.0.0.1 (default 7447). The REST plugin is not there.
+# VAELOCO_PORT picks the router's port on 127.0.0.1 (default 7447), VAELOCO_FOXGLOVE_PORT the live
+# view's (default 8765). The REST plugin is not there.
 version: "2.4"
 
 x-offline: &offline
@@ -24,6 +25,19 @@ services:
     network_mode: host
     command: ["vaeloco", "router", "--listen", "tcp/127.0.0.1:${VAELOCO_PORT:-7447}"]
   recorder: *offline
+  foxglove:  # publishes a port, so it cannot go on host networking: local-foxglove replaces it
+    image: vaeloco:latest
+    scale: 0
+  local-foxglove:
+    <<: *offline
+    image: vaeloco:latest
+    restart: unless-stopped
+    command: ["vaeloco", "run", "foxglove", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--ws-port", "${VAELOCO_FOXGLOVE_PORT:-8765}"]
+    environment:
+      VAELOCO_ZENOH_MODE: client
+      VAELOCO_ZENOH_CONNECT: tcp/127.0.0.1:${VAELOCO_PORT:-7447}
+      VAELOCO_FOXGLOVE_HOST: 127.0.0.1
+      MUJOCO_GL: osmesa
   operator: *offline
   wbc: *offline
   planner: *offline

@@ -6,6 +6,7 @@
 #   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
 #   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
 #   curl -X PUT -d '{"swing_s": 0.3}' http://127.0.0.1:8000/vaeloco/anymal_b/operator/gait/set
+#   Foxglove -> Open connection -> ws://127.0.0.1:8765 (the live view, foxglove/vaeloco.json layout)
 # Without registry access: docker/build-offline.sh, then add `-f compose.offline.yaml` (see it).
 # Format 2.4 so that both `docker compose` and the older `docker-compose` read it.
 version: "2.4"
@@ -36,6 +37,15 @@ services:
     volumes:
       - ${VAELOCO_RUNS_DIR:-./runs}:/runs
     stop_grace_period: 60s  # SIGTERM writes out the backlog and finishes the MCAP file
+
+  foxglove:  # the live view: Foxglove -> Open connection -> ws://127.0.0.1:8765
+    <<: *vaeloco
+    command: ["vaeloco", "run", "foxglove", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--ws-port", "${VAELOCO_FOXGLOVE_PORT:-8765}"]
+    environment:
+      <<: *vaeloco-environment
+      VAELOCO_FOXGLOVE_HOST: 0.0.0.0  # inside the container; the port is published on loopback
+    ports:
+      - "127.0.0.1:${VAELOCO_FOXGLOVE_PORT:-8765}:${VAELOCO_FOXGLOVE_PORT:-8765}"
 
   operator:
     <<: *vaeloco

@@ -11,17 +11,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import zenoh
-from mcap.reader import make_reader
 
 from bench.common import save
 from tests.helpers import loopback_system, wait_alive
+from vaeloco import log
 from vaeloco.services.sim.core import SimCore
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import encode
@@ -69,11 +68,9 @@ def main() -> None:
         procs.stop_all()
         assert recorder.returncode == 0
     counts = {}
-    with open(out_dir / "b.mcap", "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages():
-            if "/bench/rate_" in channel.topic:
-                rate = float(channel.topic.rsplit("_", 1)[1])
-                counts.setdefault(rate, set()).add(json.loads(message.data)["seq"])
+    for topic, channel in log.load(out_dir / "b.mcap").channels.items():
+        if "/bench/rate_" in topic:
+            counts[float(topic.rsplit("_", 1)[1])] = set(channel["seq"].tolist())
     results = []
     print(f"{'target Hz':>10} {'sent Hz':>9} {'recorded':>9} {'lost':>6}")
     for rate in rates:

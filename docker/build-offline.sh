@@ -7,7 +7,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tag="${1:-vaeloco:latest}"
 bash docker/base-image.sh vaeloco-base:bookworm
-if ! ls docker/wheelhouse/*.whl >/dev/null 2>&1; then
+# (Re)fill the wheelhouse when it is empty or was made for other requirements than today's.
+if ! ls docker/wheelhouse/*.whl >/dev/null 2>&1 \
+        || ! python3 docker/requirements.py | cmp -s - docker/wheelhouse/requirements.txt; then
     bash docker/wheelhouse.sh
 fi
 # A fixed port keeps the build argument, and so the cached dependency layer, the same between

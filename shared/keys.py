@@ -6,7 +6,7 @@ import re
 from dataclasses import dataclass
 
 PREFIX = "vaeloco"
-SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario")
+SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario", "foxglove")
 _CHUNK = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 

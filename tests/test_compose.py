@@ -29,7 +29,7 @@ RUN_SPECIFIC = {"--duration", "--file-name", "--out"}  # per run (launcher) or p
 
 
 def launcher_args() -> dict[str, list[str]]:
-    plan = LaunchPlan("anymal_b", duration_s=10.0, record_dir=Path("runs"))
+    plan = LaunchPlan("anymal_b", duration_s=10.0, record_dir=Path("runs"), foxglove_port=8765)
     plan.build()
     return dict(plan.services)
 

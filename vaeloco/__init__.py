@@ -1,1 +1,16 @@
 """vaeloco: the command line and the launcher that runs the services together."""
+
+import ctypes.util
+import os
+
+
+def _headless_rendering_default() -> None:
+    """MuJoCo renders through OSMesa (on the CPU) where there is no display and Debian's
+    ``libosmesa6`` is installed, unless ``MUJOCO_GL`` says otherwise; MuJoCo reads it when first
+    imported, so it is set before any module imports MuJoCo."""
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY") \
+            and ctypes.util.find_library("OSMesa"):
+        os.environ["MUJOCO_GL"] = "osmesa"
+
+
+_headless_rendering_default()

@@ -13,7 +13,8 @@ from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
 
-RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario")
+RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario",
+                     "foxglove")
 PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
 SCENARIOS = ("square", "none")
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
@@ -53,9 +54,12 @@ def main(log_level: str) -> None:
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
+@click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
+              flag_value=8765, default=None,
+              help="Also serve the live Foxglove view (ws://127.0.0.1:8765, or the port given).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       recipe: str, verbose: bool) -> None:
+       recipe: str, verbose: bool, foxglove_port: int | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -73,7 +77,8 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
         launch(robot, duration, record_dir, port, lockstep=lockstep,
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
-               monitor_respond=monitor_respond, recipe=recipe, verbose=verbose)
+               monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
+               foxglove_port=foxglove_port)
     except (RuntimeError, TimeoutError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -112,11 +117,15 @@ def router(listen: str) -> None:
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("runs"), show_default=True, help="recorder: output folder.")
 @click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
+@click.option("--ws-host", default="127.0.0.1", show_default=True, envvar="VAELOCO_FOXGLOVE_HOST",
+              help="foxglove: WebSocket address to serve on (also $VAELOCO_FOXGLOVE_HOST).")
+@click.option("--ws-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="foxglove: WebSocket port (0: any free one).")
 @click.option("--planner-mode", type=click.Choice(["stand", "expert", "vae"]), default="stand",
               show_default=True, help="planner: which plan source.")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="planner vae, scenario: VAE checkpoint (default: the shipped "
-                                 "default model).")
+              default=None, help="planner vae, monitor, scenario: VAE checkpoint (default: the "
+                                 "shipped default model).")
 @click.option("--scenario", "scenario_name", type=click.Choice(SCENARIOS), default="square",
               show_default=True, help="scenario: which timed gait requests to send.")
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
@@ -131,8 +140,6 @@ def router(listen: str) -> None:
               show_default=True, envvar="VAELOCO_RECIPE",
               help="planner (vae): write z[d] only (paper §III-B) or the quadrature phase dims "
                    "too (ours); also $VAELOCO_RECIPE.")
-@click.option("--monitor-model", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="monitor: VAE checkpoint (default: the planner's default).")
 @click.option("--threshold", type=float, default=None,
               help="monitor: ELBO threshold (default: monitor.json beside the checkpoint).")
 @click.option("--no-respond", is_flag=True,
@@ -146,9 +153,9 @@ def router(listen: str) -> None:
               help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
                    "tcp/127.0.0.1:0 for a peer).")
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
-        seed: int, out_dir: Path, file_name: str | None, planner_mode: str, sway_lateral: float,
+        seed: int, out_dir: Path, file_name: str | None, ws_host: str, ws_port: int,
+        planner_mode: str, sway_lateral: float,
         sway_yaw: float, sway_hz: float, lift_leg: str | None, recipe: str,
-        monitor_model: Path | None,
         threshold: float | None, no_respond: bool, model_path: Path | None,
         scenario_name: str, zenoh_mode: str | None, connect: str | None,
         listen: str | None) -> None:
@@ -189,7 +196,7 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
         from vaeloco.services.monitor.core import MonitorConfig
         from vaeloco.services.monitor.node import main as monitor_main
 
-        model = {} if monitor_model is None else {"model_path": monitor_model}
+        model = {} if model_path is None else {"model_path": model_path}
         monitor_main(robot, MonitorConfig(threshold=threshold, respond=not no_respond, **model))
     elif service == "operator":
         from vaeloco.services.operator.node import main as operator_main
@@ -199,6 +206,10 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
         from vaeloco.services.recorder.node import main as recorder_main
 
         recorder_main(robot, out_dir, file_name)
+    elif service == "foxglove":
+        from vaeloco.services.foxglove.node import main as foxglove_main
+
+        foxglove_main(robot, ws_host, ws_port)
 
 
 @main.group()
@@ -219,6 +230,21 @@ def log_info(path: Path, as_json: bool) -> None:
         raise click.ClickException(f"cannot read {path}: {exc} "
                                    "(a killed writer? try `vaeloco log recover`)") from None
     click.echo(summary_json(summaries) if as_json else format_summary(path, summaries))
+
+
+@log.command("export")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--parquet", "parquet_dir", type=click.Path(file_okay=False, path_type=Path),
+              required=True, help="Folder for one Parquet file per channel.")
+def log_export(path: Path, parquet_dir: Path) -> None:
+    """Write every channel of a log as a table (robot time, one column per value)."""
+    from vaeloco import log as run_log
+
+    try:
+        written = run_log.export_parquet(run_log.load(path), parquet_dir)
+    except ValueError as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(f"wrote {len(written)} tables to {parquet_dir}")
 
 
 @log.command("recover")
@@ -486,7 +512,12 @@ def experiment_transfer(planner_mode: str, samples: int, swing_s: float | None,
 @click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: the log's path without .mcap).")
-def report(path: Path, out_dir: Path | None) -> None:
+@click.option("--video", "video_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Also film the run from the log (MuJoCo off-screen, 30 fps), "
+                                 "e.g. run.mp4.")
+@click.option("--fps", type=click.IntRange(1, 120), default=30, show_default=True,
+              help="Video frames per second of robot time.")
+def report(path: Path, out_dir: Path | None, video_path: Path | None, fps: int) -> None:
     """Plots of a run: gait diagram, swing / full-support durations, twist tracking, latent."""
     from vaeloco.report import report as make_report
 
@@ -494,6 +525,14 @@ def report(path: Path, out_dir: Path | None) -> None:
         out, summary = make_report(path, out_dir)
     except (ValueError, KeyError, OSError) as exc:
         raise click.ClickException(f"cannot report on {path}: {exc}") from None
+    if video_path is not None:
+        from vaeloco.video import render_video
+
+        try:
+            frames = render_video(path, video_path, fps=fps)
+        except (RuntimeError, ValueError) as exc:
+            raise click.ClickException(str(exc)) from None
+        click.echo(f"video: {frames} frames at {fps} fps in {video_path}")
     for row in summary.get("by_commanded_swing", []):
         measured = row["measured_swing_median_s"]
         support = row["full_support_median_s"]

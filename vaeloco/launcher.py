@@ -80,8 +80,9 @@ class LaunchPlan:
     # which halved would leave the operator's 0.1 s minimum).
     monitor_respond: bool = False
     scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
-    model_path: Path | None = None  # VAE checkpoint of planner and scenario; None: the default
+    model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
+    foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -90,6 +91,8 @@ class LaunchPlan:
             self.mcap_path = self.record_dir / run_file_name(self.robot)
             self.services.append(("recorder", ["--out", str(self.record_dir),
                                                "--file-name", self.mcap_path.name]))
+        if self.foxglove_port is not None:
+            self.services.append(("foxglove", ["--ws-port", str(self.foxglove_port)]))
         self.services.append(("operator", []))
         lockstep_args = ["--lockstep"] if self.lockstep else []
         if self.planner is not None:
@@ -98,8 +101,8 @@ class LaunchPlan:
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *self._model_args()]))
             if self.monitor:
-                self.services.append(("monitor", [] if self.monitor_respond else
-                                      ["--no-respond"]))
+                respond = [] if self.monitor_respond else ["--no-respond"]
+                self.services.append(("monitor", [*respond, *self._model_args()]))
         if self.scenario is not None:
             self.services.append(("scenario", ["--scenario", self.scenario,
                                                *self._model_args()]))
@@ -193,7 +196,8 @@ def scenario_amplitude(model_path: Path | None = None) -> float:
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
        model_path: Path | None = None, monitor_respond: bool = False,
-       recipe: str = "quadrature", verbose: bool = False) -> Path | None:
+       recipe: str = "quadrature", verbose: bool = False,
+       foxglove_port: int | None = None) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -209,12 +213,16 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
         raise RuntimeError(f"port {port} on 127.0.0.1 is taken (another router?); "
                            "pass --port 0 to pick a free one")
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
-                      model_path=model_path, monitor_respond=monitor_respond, recipe=recipe)
+                      model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
+                      foxglove_port=foxglove_port)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     recipe_note = f", recipe {recipe}" if planner == "vae" else ""
     print(f"vaeloco up: {robot}, planner {planner}{recipe_note}, router on {launcher.endpoint}",
           flush=True)
+    if foxglove_port is not None:
+        print(f"live view: Foxglove -> Open connection -> ws://127.0.0.1:{foxglove_port}",
+              flush=True)
     interrupted = False
     with launcher.running():
         what = f"{duration_s:g} s" if duration_s is not None else "until Ctrl-C"

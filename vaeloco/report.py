@@ -29,11 +29,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
 
+from vaeloco import log  # noqa: E402
 from vaeloco.services.planner import expert_metrics  # noqa: E402
-from vaeloco.services.recorder.log_tools import load_states  # noqa: E402
-from vaeloco.shared.keys import Keys  # noqa: E402
 from vaeloco.shared.robots import LEGS  # noqa: E402
 
 DT_S = 1.0 / 400.0
@@ -53,52 +51,37 @@ class RunData:
     drive_signal: np.ndarray  # (L,) A sin^3(phi) written into z[drive_dim]
 
 
-def _robot_of(path: Path) -> str:
-    with open(path, "rb") as stream:
-        for channel in make_reader(stream).get_summary().channels.values():
-            parts = channel.topic.split("/")
-            if len(parts) >= 4 and parts[0] == "vaeloco" and parts[2:4] == ["sim", "state"]:
-                return parts[1]
-    raise ValueError(f"{path}: no vaeloco sim/state channel")
-
-
 def load_run(path: Path) -> RunData:
     """Read what the report needs from a vaeloco MCAP log."""
-    robot = _robot_of(path)
-    keys = Keys(robot)
-    states = load_states(path, keys.state)
+    run = log.load(path, topics=["sim/state", "operator/gait", "planner/latent"])
+    if "sim/state" not in run:
+        raise ValueError(f"{path}: no vaeloco sim/state channel")
+    states = run.states()
     if states.ticks < 2:
         raise ValueError(f"{path}: fewer than two states recorded")
-    state_log_ns, gait_log_ns, gait_rows, latent = [], [], [], []
-    with open(path, "rb") as stream:
-        for _, channel, message in make_reader(stream).iter_messages(
-                topics=[keys.state, keys.gait, keys.latent]):
-            if channel.topic == keys.state:
-                state_log_ns.append(message.log_time)
-                continue
-            obj = json.loads(message.data)
-            if channel.topic == keys.gait:
-                gait_log_ns.append(message.log_time)
-                gait_rows.append([float(obj[name]) for name in GAIT_FIELDS])
-            else:
-                latent.append(obj)
     t_s = states["t"]
-    state_log_ns = np.asarray(state_log_ns, dtype=np.int64)
     gait = {name: np.full(len(t_s), np.nan) for name in GAIT_FIELDS}
-    if gait_rows:
+    if "operator/gait" in run:
+        gait_channel = run["operator/gait"]
         # Each state takes the last gait received before it.
-        index = np.searchsorted(np.asarray(gait_log_ns, dtype=np.int64), state_log_ns,
+        index = np.searchsorted(gait_channel.log_time_ns, run["sim/state"].log_time_ns,
                                 side="right") - 1
-        rows = np.asarray(gait_rows)
-        for i, name in enumerate(GAIT_FIELDS):
-            gait[name] = np.where(index >= 0, rows[np.clip(index, 0, None), i], np.nan)
+        for name in GAIT_FIELDS:
+            values = gait_channel[name]
+            gait[name] = np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+    empty = np.zeros(0)
+    if "planner/latent" not in run:
+        return RunData(run.robot, states, gait, empty, empty, empty, empty)
+    latent = run["planner/latent"]
     k0 = int(states["k"][0])
-    latent_t = np.array([t_s[0] + (obj["k"] - k0) * DT_S for obj in latent])
-    drive_dim = [np.asarray(obj["z"], dtype=float)[obj["drive_dim"]] for obj in latent]
-    trot_dim = [np.asarray(obj["z"], dtype=float)[obj["trot_dim"]] if obj["trot_dim"] >= 0
-                else np.nan for obj in latent]
-    return RunData(robot, states, gait, latent_t, np.asarray(drive_dim), np.asarray(trot_dim),
-                   np.array([obj["drive"] for obj in latent]))
+    latent_t = t_s[0] + (latent["k"] - k0) * DT_S
+    rows = np.arange(len(latent))
+    z = latent["z"]
+    drive = z[rows, latent["drive_dim"]]
+    trot_dim = latent["trot_dim"]
+    trot = np.where(trot_dim >= 0, z[rows, np.clip(trot_dim, 0, None)], np.nan)
+    return RunData(run.robot, states, gait, latent_t, drive, trot,
+                   np.asarray(latent["drive"], dtype=float))
 
 
 def _phases(contact: np.ndarray) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:

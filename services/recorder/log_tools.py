@@ -12,9 +12,6 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from vaeloco.shared.episodes import Episode, EpisodeRecorder
-from vaeloco.shared.messages import RobotState, from_map
-
 
 @dataclass
 class ChannelSummary:
@@ -96,7 +93,7 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
     new_channel: dict[int, int] = {}
     count, truncated, reason = 0, False, "input ended cleanly"
     with open(src, "rb") as stream, open(dst, "wb") as out:
-        writer = Writer(out, compression=CompressionType.LZ4)
+        writer = Writer(out, compression=CompressionType.ZSTD)
         writer.start(profile="", library="vaeloco log recover")
         try:
             for record in StreamReader(stream, skip_magic=False).records:
@@ -126,14 +123,3 @@ def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
             truncated, reason = True, f"{type(exc).__name__}: {exc}"
         writer.finish()
     return RecoveryReport(count, len(new_channel), truncated, reason)
-
-
-def load_states(path: str | Path, topic: str) -> Episode:
-    """The RobotState stream of ``topic`` in a vaeloco MCAP log, as episode arrays."""
-    recorder = EpisodeRecorder()
-    with open(path, "rb") as stream:
-        for _, _, message in make_reader(stream).iter_messages(topics=[topic]):
-            obj = json.loads(message.data)
-            recorder.add(from_map({"schema": RobotState.SCHEMA, "v": RobotState.VERSION, **obj},
-                                  RobotState))
-    return recorder.episode(source=str(path), topic=topic)

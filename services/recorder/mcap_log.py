@@ -1,117 +1,80 @@
-"""Writing vaeloco messages to MCAP so that Foxglove opens and plots them without conversion.
+"""Writing a robot's traffic to MCAP, in the form Foxglove opens whole (see ``shared/log_stream``).
 
-Each message is stored as JSON with a JSON Schema (Foxglove's native pairing), one channel per
-key expression and schema. A payload that is not a valid message (a rejected user request, say) is
-still kept, on the same topic with the ``vaeloco.Raw`` schema, so nothing is lost. Chunks are small
-and the file is flushed often, so a writer killed with SIGKILL leaves a file that
-``vaeloco log recover`` can repair, losing at most the last fraction of a second.
+Every message is stored in its protobuf log form with its schema's descriptors, one channel per
+topic and schema, with the receive time as log time and the sender's Zenoh timestamp as publish
+time; a payload that is not a valid message is kept on its topic as ``vaeloco.Raw``, so nothing is
+lost. Chunks are zstd-compressed (the Foxglove writers' default) and small enough to be written
+out several times a second, so a writer killed with SIGKILL leaves a file that ``vaeloco log
+recover`` repairs, losing only the chunk in progress.
 """
 
 from __future__ import annotations
 
-import base64
-import json
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
-from vaeloco.shared.messages import (
-    SCHEMAS,
-    MessageError,
-    PlannerLatent,
-    decode,
-    json_schema,
-    to_json_obj,
-)
+from vaeloco.shared.log_stream import LogRecord, LogStream, LogStreamConfig
 
-PROFILE = ""  # no ROS profile: plain JSON channels
-RAW_SCHEMA = "vaeloco.Raw"
-RAW_JSON_SCHEMA = {
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "title": RAW_SCHEMA,
-    "type": "object",
-    "properties": {
-        "payload_base64": {"type": "string"},
-        "text": {"type": "string"},
-        "error": {"type": "string"},
-    },
-}
-DEFAULT_CHUNK_BYTES = 32 * 1024  # ≈ 0.05 s of a walking robot's traffic
-
-
-@dataclass
-class ChannelInfo:
-    channel_id: int
-    next_sequence: int = 0
+PROFILE = ""  # no ROS profile: protobuf and JSON channels
+# ≈ 0.3 s of a walking robot's traffic (≈ 400 KB/s before compression): a killed recorder loses
+# less than that, and zstd still sees enough repetition to compress well.
+DEFAULT_CHUNK_BYTES = 128 * 1024
+# Chunk, schema, channel and metadata indexes, but no per-message index inside each chunk: it is
+# 16 uncompressed bytes a message (10 % of a walking log) and readers (Foxglove included) seek by
+# chunk and decompress it anyway.
+INDEXES = IndexType.ALL & ~IndexType.MESSAGE
 
 
 class McapLogWriter:
-    """Append vaeloco payloads to an MCAP file, one channel per (key, schema)."""
+    """Append one robot's received payloads to an MCAP file."""
 
-    def __init__(self, output: str | Path | IO[bytes], chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-                 compression: CompressionType = CompressionType.LZ4) -> None:
+    def __init__(self, output: str | Path | IO[bytes], robot: str,
+                 chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+                 compression: CompressionType = CompressionType.ZSTD,
+                 config: LogStreamConfig | None = None) -> None:
         if isinstance(output, str | Path):
             self.path: Path | None = Path(output)
             self._stream: IO[bytes] = open(output, "wb")  # noqa: SIM115 (closed in close())
             self._owns_stream = True
         else:
             self.path, self._stream, self._owns_stream = None, output, False
-        self._writer = Writer(self._stream, chunk_size=chunk_bytes, compression=compression)
+        self.log_stream = LogStream(robot, config)
+        self._writer = Writer(self._stream, chunk_size=chunk_bytes, compression=compression,
+                              index_types=INDEXES)
         self._writer.start(profile=PROFILE, library="vaeloco")
         self._schema_ids: dict[str, int] = {}
-        self._channels: dict[tuple[str, str], ChannelInfo] = {}
-        self.message_count = 0
+        self._channel_ids: dict[tuple[str, str], int] = {}
+        self.message_count = 0  # records written (a plan makes one or two, a state up to three)
+        self.received_count = 0  # payloads handed to write()
         self.closed = False
-        self._planner_recipe: str | None = None
-
-    def _schema_id(self, name: str) -> int:
-        if name not in self._schema_ids:
-            schema = RAW_JSON_SCHEMA if name == RAW_SCHEMA else json_schema(SCHEMAS[name])
-            self._schema_ids[name] = self._writer.register_schema(
-                name=name, encoding="jsonschema", data=json.dumps(schema).encode())
-        return self._schema_ids[name]
-
-    def _channel(self, topic: str, schema: str) -> ChannelInfo:
-        info = self._channels.get((topic, schema))
-        if info is None:
-            channel_id = self._writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=self._schema_id(schema),
-                metadata={"vaeloco_schema": schema})
-            info = self._channels[(topic, schema)] = ChannelInfo(channel_id)
-        return info
 
     def write(self, topic: str, payload: bytes, log_time_ns: int,
               publish_time_ns: int | None = None) -> None:
-        """Store one received payload; invalid payloads go to the topic's raw channel."""
-        try:
-            msg = decode(payload)
-            obj: dict[str, Any] = to_json_obj(msg)
-            schema = msg.SCHEMA
-            sequence = obj.get("seq")
-        except MessageError as exc:
-            obj = _raw_obj(payload, str(exc))
-            schema, sequence = RAW_SCHEMA, None
-        if schema == PlannerLatent.SCHEMA and obj["recipe"] != self._planner_recipe:
-            self._record_planner(topic, obj)
-        info = self._channel(topic, schema)
-        if not isinstance(sequence, int) or not 0 <= sequence < 2**32:
-            sequence = info.next_sequence
-        info.next_sequence = sequence + 1
-        self._writer.add_message(channel_id=info.channel_id, log_time=log_time_ns,
-                                 data=json.dumps(obj, separators=(",", ":")).encode(),
-                                 publish_time=publish_time_ns or log_time_ns, sequence=sequence)
-        self.message_count += 1
+        """Store one received payload (and what it implies: plan row and horizon, 3D frames)."""
+        self.received_count += 1
+        for record in self.log_stream.records(topic, payload, log_time_ns, publish_time_ns):
+            self._add(record)
+        while self.log_stream.metadata:
+            name, data = self.log_stream.metadata.pop(0)
+            self._writer.add_metadata(name, data)
 
-    def _record_planner(self, topic: str, latent: dict[str, Any]) -> None:
-        """A ``vaeloco.planner`` metadata record when the VAE planner's recipe first shows (or
-        changes): which latent recipe the run's plans were decoded with."""
-        self._planner_recipe = latent["recipe"]
-        self._writer.add_metadata("vaeloco.planner", {
-            "topic": topic, "recipe": latent["recipe"], "from_k": str(latent["k"]),
-            "drive_dim": str(latent["drive_dim"]), "trot_dim": str(latent["trot_dim"]),
-            "latent_size": str(len(latent["z"]))})
+    def _add(self, record: LogRecord) -> None:
+        schema = record.schema
+        if schema.name not in self._schema_ids:
+            self._schema_ids[schema.name] = self._writer.register_schema(
+                name=schema.name, encoding=schema.encoding, data=schema.data)
+        channel_key = (record.topic, schema.name)
+        channel_id = self._channel_ids.get(channel_key)
+        if channel_id is None:
+            channel_id = self._channel_ids[channel_key] = self._writer.register_channel(
+                topic=record.topic, message_encoding=record.message_encoding,
+                schema_id=self._schema_ids[schema.name])
+        self._writer.add_message(channel_id=channel_id, log_time=record.log_time_ns,
+                                 data=record.data, publish_time=record.publish_time_ns,
+                                 sequence=record.sequence)
+        self.message_count += 1
 
     def flush(self) -> None:
         self._stream.flush()
@@ -124,11 +87,3 @@ class McapLogWriter:
         if self._owns_stream:
             self._stream.close()
         self.closed = True
-
-
-def _raw_obj(payload: bytes, error: str) -> dict[str, str]:
-    try:
-        text = payload.decode("utf-8")
-    except UnicodeDecodeError:
-        text = ""
-    return {"payload_base64": base64.b64encode(payload).decode(), "text": text, "error": error}

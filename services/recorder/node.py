@@ -1,7 +1,10 @@
 """Zenoh adapter of the recorder: subscribe to ``vaeloco/<robot>/**``, write one MCAP per run.
 
-The Zenoh callback only enqueues (key, payload, receive time); a writer thread does the JSON work,
-so a burst never blocks the network threads. SIGINT/SIGTERM drain the queue and finish the file.
+The Zenoh callback only enqueues (key, payload, receive time, sender time); a writer thread
+decodes and re-encodes (``shared/log_stream``), so a burst never blocks the network threads.
+SIGINT/SIGTERM drain the queue and finish the file. The writer reports how far behind the
+traffic it is (the age of the sample it is writing) and warns when that exceeds
+``MAX_LAG_S``.
 """
 
 from __future__ import annotations
@@ -16,9 +19,11 @@ import zenoh
 
 from vaeloco.services.recorder.mcap_log import McapLogWriter
 from vaeloco.shared.runtime import ServiceRuntime
+from vaeloco.shared.zenoh_time import sender_time_ns
 
 log = logging.getLogger("vaeloco.recorder")
 FLUSH_PERIOD_S = 0.2
+MAX_LAG_S = 1.0  # a SIGKILL loses at most what is queued: warn when that is more than this
 
 
 def run_file_name(robot: str, now: datetime | None = None) -> str:
@@ -30,20 +35,21 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
     """Record until the runtime is told to stop; returns the finished file's path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / (file_name or run_file_name(runtime.keys.robot))
-    writer = McapLogWriter(path)
-    inbox: queue.SimpleQueue[tuple[str, bytes, int]] = queue.SimpleQueue()
+    writer = McapLogWriter(path, runtime.keys.robot)
+    inbox: queue.SimpleQueue[tuple[str, bytes, int, int | None]] = queue.SimpleQueue()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),
+                   sender_time_ns(sample)))
 
     subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
     runtime.mode = "recording"
     runtime.ready()
     log.info("recording %s to %s", runtime.keys.all, path)
-    last_flush = time.monotonic()
+    last_flush = last_lag_warning = time.monotonic()
 
     def drain(block_s: float) -> None:
-        nonlocal last_flush
+        nonlocal last_flush, last_lag_warning
         try:
             item = inbox.get(timeout=block_s)
         except queue.Empty:
@@ -53,6 +59,11 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
             writer.write(*item)
             runtime.timer.record(time.perf_counter() - t0)
             runtime.counters.add("msgs_in")
+            lag_s = (time.time_ns() - item[2]) * 1e-9
+            if lag_s > MAX_LAG_S and time.monotonic() - last_lag_warning > 1.0:
+                last_lag_warning = time.monotonic()
+                log.warning("recorder %.1f s behind the traffic (a kill now loses that much)",
+                            lag_s)
             try:
                 item = inbox.get_nowait()
             except queue.Empty:
@@ -68,8 +79,10 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
         subscriber.undeclare()
         drain(0.0)
         writer.close()
-        log.info("wrote %d messages to %s", writer.message_count, path)
-        print(f"recorded {writer.message_count} messages to {path}", flush=True)
+        log.info("wrote %d records of %d received messages to %s", writer.message_count,
+                 writer.received_count, path)
+        print(f"recorded {writer.received_count} messages ({writer.message_count} records) "
+              f"to {path}", flush=True)
     return path
 
 

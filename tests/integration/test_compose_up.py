@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 import zenoh
 
+from vaeloco.gait_metrics import swing_runs
 from vaeloco.launcher import free_port
 from vaeloco.report import DT_S, load_run
-from vaeloco.services.planner.expert_metrics import swing_runs
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import GaitParams, RobotState, decode
 from vaeloco.shared.model_paths import DEFAULT_MODEL
@@ -59,8 +59,10 @@ class Stack:
     def __init__(self, runs_dir: Path) -> None:
         self.port = free_port()
         self.project = f"vaeloco-test-{os.getpid()}"
+        self.foxglove_port = free_port()
         self.env = {"VAELOCO_PORT": str(self.port), "VAELOCO_LOCKSTEP": "1",
-                    "VAELOCO_RUNS_DIR": str(runs_dir)}
+                    "VAELOCO_RUNS_DIR": str(runs_dir),
+                    "VAELOCO_FOXGLOVE_PORT": str(self.foxglove_port)}
         self.keys = Keys("anymal_b")
         self.states: list[RobotState] = []
         self.gaits: list[GaitParams] = []
@@ -131,7 +133,7 @@ def test_compose_up_walks_takes_gait_from_the_host_and_restarts_a_killed_service
         stack.open_session()
         stack.wait_until("every service's liveliness token", lambda: all(
             stack.alive(s) for s in ("recorder", "operator", "wbc", "planner", "monitor",
-                                     "sim")), 180)
+                                     "foxglove", "sim")), 180)
         stack.walk(2.0)  # standing
 
         stack.put_gait({"amplitude": amplitude, "swing_s": 0.3})

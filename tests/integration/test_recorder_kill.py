@@ -1,15 +1,13 @@
 """A recorder killed with SIGKILL leaves a file that `vaeloco log recover` repairs."""
 
-import json
 import signal
 import subprocess
 import sys
 import threading
 import time
 
-from mcap.reader import make_reader
-
 from tests.helpers import client_session, loopback_system, wait_alive
+from vaeloco import log
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import RobotState, decode
 
@@ -45,8 +43,6 @@ def test_killed_recorder_loses_at_most_the_last_second(tmp_path):
                           str(tmp_path / "killed.mcap"), str(fixed)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    with open(fixed, "rb") as f:
-        ks = [json.loads(m.data)["k"] for _, _, m in make_reader(f).iter_messages(
-            topics=[keys.state])]
+    ks = log.load(fixed)["sim/state"]["k"].tolist()
     assert ks[0] == 0 and ks == list(range(ks[0], ks[-1] + 1))
     assert k_at_kill - ks[-1] <= 400, f"lost {k_at_kill - ks[-1]} states (> 1 s)"

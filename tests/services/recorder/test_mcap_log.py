@@ -1,16 +1,20 @@
-"""MCAP files: JSON + jsonschema channels Foxglove reads, nothing lost, repairable when killed."""
+"""MCAP files: protobuf channels with their descriptors, nothing lost, repairable when killed."""
 
-import json
-
+import msgpack
 import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from vaeloco.services.recorder.log_tools import load_states, recover, summarize
-from vaeloco.services.recorder.mcap_log import RAW_SCHEMA, McapLogWriter
-from vaeloco.shared.messages import GaitParams, RobotState, encode
+from vaeloco import log
+from vaeloco.services.recorder.log_tools import recover, summarize
+from vaeloco.services.recorder.mcap_log import McapLogWriter
+from vaeloco.shared.log_schema import RAW_SCHEMA
+from vaeloco.shared.log_stream import LogStreamConfig
+from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, RobotState, encode
 
+ROBOT = "anymal_b"
 KEY = "vaeloco/anymal_b/sim/state"
+NO_SCENE = LogStreamConfig(with_scene=False)
 
 
 def state(k: int) -> RobotState:
@@ -21,15 +25,27 @@ def state(k: int) -> RobotState:
                       foot_force_world=z(12), contact=np.ones(4))
 
 
-def write_states(path, n: int, skip: set[int] = frozenset()) -> McapLogWriter:
-    writer = McapLogWriter(path)
+def plan(k: int, horizon: int = 20) -> Plan:
+    rows = np.arange(horizon, dtype=float)[:, None]
+    return Plan(k=k, seq=k, source="vae", swing_reference="joints",
+                base_pos_world=np.hstack([rows, rows, rows]),
+                base_quat_world=np.tile([1.0, 0, 0, 0], (horizon, 1)),
+                base_twist_base=np.zeros((horizon, 6)), q=np.tile(rows, 12),
+                qd=np.zeros((horizon, 12)), foot_pos_world=np.tile(rows, 12),
+                foot_vel_world=np.zeros((horizon, 12)), contact=np.ones((horizon, 4)),
+                gait=GaitParams(swing_s=0.3))
+
+
+def write_states(path, n: int, skip: set[int] = frozenset(), config=NO_SCENE) -> McapLogWriter:
+    writer = McapLogWriter(path, ROBOT, config=config)
     for k in range(n):
         if k not in skip:
-            writer.write(KEY, encode(state(k)), log_time_ns=10**9 + k * 2_500_000)
+            writer.write(KEY, encode(state(k)), log_time_ns=10**9 + k * 2_500_000,
+                         publish_time_ns=10**9 + k * 2_500_000 - 1000)
     return writer
 
 
-def test_messages_are_json_with_a_jsonschema_and_read_back(tmp_path):
+def test_messages_are_protobuf_with_their_descriptors_and_read_back(tmp_path):
     path = tmp_path / "run.mcap"
     writer = write_states(path, 100)
     writer.write("vaeloco/anymal_b/operator/gait", encode(GaitParams(swing_s=0.3)), 2 * 10**9)
@@ -39,20 +55,61 @@ def test_messages_are_json_with_a_jsonschema_and_read_back(tmp_path):
         summary = reader.get_summary()
         assert summary.statistics.message_count == 101
         schemas = {s.name: s for s in summary.schemas.values()}
-        assert schemas["vaeloco.RobotState"].encoding == "jsonschema"
-        assert all(c.message_encoding == "json" for c in summary.channels.values())
-        states = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=[KEY])]
-    assert [s["k"] for s in states] == list(range(100))
-    assert states[50]["q"] == pytest.approx([0.5] * 12)
+        assert schemas["vaeloco.RobotState"].encoding == "protobuf"
+        assert all(c.message_encoding == "protobuf" for c in summary.channels.values())
+        publish = [m.publish_time for _, _, m in reader.iter_messages(topics=[KEY])]
+    run = log.load(path)
+    states = run["sim/state"]
+    assert states["k"].tolist() == list(range(100))
+    np.testing.assert_allclose(states["q"][50], 0.5, rtol=4e-5)  # 15 mantissa bits in the log
+    np.testing.assert_allclose(states.t_s, np.arange(100) / 400, atol=1e-9)  # exact time
+    assert publish[0] == 10**9 - 1000  # the sender's time, not the receive time
+    assert run["operator/gait"]["swing_s"].tolist() == [0.3]
 
 
 def test_invalid_payloads_are_kept_on_a_raw_channel(tmp_path):
     path = tmp_path / "run.mcap"
-    writer = McapLogWriter(path)
-    writer.write("vaeloco/anymal_b/operator/gait/set", b'{"swing_s": NaN}', 10**9)
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
+    writer.write("vaeloco/anymal_b/operator/gait", b"\x93garbage", 10**9)
     writer.close()
     (summary,) = summarize(path)
     assert summary.schema == RAW_SCHEMA and summary.count == 1
+    raw = log.load(path)["operator/gait"]
+    assert raw["payload"][0] == b"\x93garbage" and "msgpack" in raw["error"][0]
+
+
+def test_gait_requests_are_decoded_from_json_and_msgpack(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
+    topic = "vaeloco/anymal_b/operator/gait/set"
+    writer.write(topic, b'{"swing_s": 0.25, "vx": 0.3}', 10**9)
+    writer.write(topic, msgpack.packb({"amplitude": 1.5}), 2 * 10**9)
+    writer.write(topic, b'{"swing_s": NaN}', 3 * 10**9)
+    writer.close()
+    run = log.load(path)
+    requests = run.channels[topic]
+    assert requests.schema == "vaeloco.GaitRequest" and len(requests) == 2
+    np.testing.assert_array_equal(requests["swing_s"], [0.25, np.nan])  # absent stays absent
+    np.testing.assert_array_equal(requests["amplitude"], [np.nan, 1.5])
+    rejected = run.channels[f"{topic}#{RAW_SCHEMA}"]
+    assert "NaN" in rejected["error"][0]
+
+
+def test_a_plan_is_logged_every_tick_and_its_horizon_at_10_hz(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
+    for k in range(100):
+        writer.write("vaeloco/anymal_b/planner/plan", encode(plan(k)), 10**9 + k)
+    writer.close()
+    run = log.load(path)
+    ticks = run["planner/plan"]
+    assert ticks.schema == "vaeloco.PlanTick" and ticks["k"].tolist() == list(range(100))
+    assert ticks["contact"].shape == (100, 4) and "q" not in ticks.fields
+    assert ticks["gait.swing_s"][0] == pytest.approx(0.3)
+    horizon = run["planner/plan/horizon"]
+    assert horizon["k"].tolist() == [0, 40, 80]
+    assert horizon["horizon_rows"].tolist() == [20] * 3
+    np.testing.assert_allclose(horizon["base_pos_world"][0].reshape(20, 3)[:, 0], np.arange(20))
 
 
 def test_info_counts_rates_and_sequence_gaps(tmp_path):
@@ -68,8 +125,6 @@ def test_recover_keeps_everything_but_the_unfinished_chunk(tmp_path):
     path = tmp_path / "killed.mcap"
     writer = write_states(path, 4000)  # 10 s at 400 Hz
     writer.flush()  # what the recorder does periodically; then the process dies: no close()
-    truncated = path.read_bytes()
-    path.write_bytes(truncated)
     with pytest.raises(Exception):  # noqa: B017 (whatever the reader raises, it cannot index it)
         summarize(path)
     report = recover(path, tmp_path / "fixed.mcap")
@@ -83,42 +138,79 @@ def test_recover_keeps_everything_but_the_unfinished_chunk(tmp_path):
 def test_states_load_back_as_episode_arrays(tmp_path):
     path = tmp_path / "run.mcap"
     write_states(path, 50).close()
-    episode = load_states(path, KEY)
+    episode = log.load(path).states()
     assert episode.ticks == 50
-    np.testing.assert_allclose(episode["q"][:, 0], 0.01 * np.arange(50))
+    np.testing.assert_allclose(episode["q"][:, 0], 0.01 * np.arange(50), rtol=4e-5)
     np.testing.assert_array_equal(episode["k"], np.arange(50))
 
 
 def planner_latent(k: int, recipe: str) -> bytes:
-    from vaeloco.shared.messages import PlannerLatent
-
     return encode(PlannerLatent(k=k, seq=k, drive=0.5, z=np.zeros(6), drive_dim=1, trot_dim=3,
                                 recipe=recipe, z_encoded=np.full(6, 0.1)))
 
 
 def test_the_planners_recipe_is_a_metadata_record(tmp_path):
     path = tmp_path / "run.mcap"
-    writer = McapLogWriter(path)
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
     topic = "vaeloco/anymal_b/planner/latent"
     for k, recipe in ((1, "paper"), (2, "paper"), (3, "quadrature")):
         writer.write(topic, planner_latent(k, recipe), log_time_ns=k)
     writer.close()
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        records = [m.metadata for m in reader.iter_metadata() if m.name == "vaeloco.planner"]
-        latents = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=[topic])]
+    run = log.load(path)
+    records = run.metadata["vaeloco.planner"]
     assert [(r["recipe"], r["from_k"]) for r in records] == [("paper", "1"), ("quadrature", "3")]
-    assert records[0]["drive_dim"] == "1" and latents[0]["z_encoded"] == [0.1] * 6
+    assert records[0]["drive_dim"] == "1"
+    np.testing.assert_allclose(run["planner/latent"]["z_encoded"][0], 0.1, rtol=4e-5)
 
 
 def test_a_map_whose_schema_is_not_a_string_does_not_stop_the_recording(tmp_path):
-    import msgpack
-
     path = tmp_path / "run.mcap"
-    writer = McapLogWriter(path)
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
     writer.write("vaeloco/anymal_b/x/y", msgpack.packb({"schema": []}), 10**9)  # 9 bytes
     writer.write("vaeloco/anymal_b/operator/gait", encode(GaitParams()), 2 * 10**9)
     writer.close()
     counts = {s.topic: (s.schema, s.count) for s in summarize(path)}
     assert counts["vaeloco/anymal_b/x/y"] == (RAW_SCHEMA, 1)
     assert counts["vaeloco/anymal_b/operator/gait"] == ("vaeloco.GaitParams", 1)
+
+
+def test_states_bring_the_robot_in_3d(tmp_path):
+    path = tmp_path / "run.mcap"
+    write_states(path, 400, config=LogStreamConfig()).close()
+    run = log.load(path)
+    urdf = run.channels["/robot_description"]["data"][0]
+    assert urdf.lstrip().startswith("<?xml") and "LF_KFE" in urdf
+    tf = run.channels["/tf"]
+    assert len(tf) == 50  # 50 Hz of 1 s
+    first = {t["child_frame_id"]: t for t in tf["transforms"][0]}
+    assert first["base"]["parent_frame_id"] == "world"
+    assert first["base"]["translation"]["z"] == pytest.approx(0.5)
+    assert {"LF_HIP", "LF_THIGH", "LF_SHANK", "LF_FOOT"} <= set(first)  # fixed ones too, once
+    later = {t["child_frame_id"] for t in tf["transforms"][1]}
+    assert "LF_SHANK" in later and "LF_FOOT" not in later  # moving joints only
+    scene = run.channels["/scene"]
+    assert len(scene) == 25
+    feet = scene["entities"][0][0]
+    assert feet["id"] == "feet" and len(feet["spheres"]) == 4
+
+
+def test_measured_swings_and_full_supports_are_logged_as_they_end(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
+    # LF and RH swing from tick 40 to 160 (0.3 s), all four feet down again until tick 200.
+    for k in range(240):
+        contact = np.ones(4)
+        if 40 <= k < 160:
+            contact[[0, 3]] = 0.0
+        if 200 <= k < 202:
+            contact[1] = 0.0  # a 5 ms flicker: no step
+        fields = {n: getattr(state(k), n) for n in RobotState.field_specs()}
+        writer.write(KEY, encode(RobotState(**{**fields, "contact": contact})),
+                     log_time_ns=10**9 + k)
+    writer.close()
+    phases = log.load(path).channels["/gait/phases"]
+    rows = list(zip(phases["kind"], phases["leg"], phases["duration_s"], strict=True))
+    # The first full support began before the log did: not measured.
+    assert [r[:2] for r in rows] == [("swing", "LF"), ("swing", "RH"), ("full_support", "")]
+    assert rows[0][2] == pytest.approx(0.3) and rows[2][2] == pytest.approx(0.1)
+    assert phases.t_s[0] == pytest.approx(0.4)  # stamped when the phase ended

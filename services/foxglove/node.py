@@ -1,0 +1,86 @@
+"""Zenoh adapter of the Foxglove bridge: ``vaeloco/<robot>/**`` to ws://127.0.0.1:8765.
+
+Every sample becomes the records a log would hold (``shared/log_stream``: the same protobuf
+channels, ``/tf``, ``/scene`` and ``/robot_description``), logged on foxglove-sdk channels that its
+WebSocket server offers to any Foxglove client (Foxglove → Open connection → Foxglove WebSocket).
+The Zenoh callback only enqueues; one thread encodes and logs, so a slow client never blocks the
+network threads. The URDF and the fixed joints' frames are repeated once a second, so a client
+that connects late still sees the robot.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import time
+
+import foxglove
+import zenoh
+
+from vaeloco.shared.log_stream import LogRecord, LogStream, LogStreamConfig
+from vaeloco.shared.runtime import ServiceRuntime
+from vaeloco.shared.zenoh_time import sender_time_ns
+
+log = logging.getLogger("vaeloco.foxglove")
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
+LIVE_CONFIG = LogStreamConfig(describe_every_ticks=400)  # the URDF again every second
+
+
+class FoxgloveChannels:
+    """One foxglove-sdk channel per (topic, schema), made on first use."""
+
+    def __init__(self, context: foxglove.Context) -> None:
+        self._context = context
+        self._channels: dict[tuple[str, str], foxglove.Channel] = {}
+
+    def log(self, record: LogRecord) -> None:
+        key = (record.topic, record.schema.name)
+        channel = self._channels.get(key)
+        if channel is None:
+            schema = foxglove.Schema(name=record.schema.name, encoding=record.schema.encoding,
+                                     data=record.schema.data)
+            channel = self._channels[key] = foxglove.Channel(
+                record.topic, schema=schema, message_encoding=record.message_encoding,
+                context=self._context)
+        channel.log(record.data, log_time=record.log_time_ns)
+
+
+def run_bridge(runtime: ServiceRuntime, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+    """Serve the robot's traffic until the runtime is told to stop."""
+    context = foxglove.Context()
+    server = foxglove.start_server(name=f"vaeloco {runtime.keys.robot}", host=host, port=port,
+                                   context=context)
+    channels = FoxgloveChannels(context)
+    stream = LogStream(runtime.keys.robot, LIVE_CONFIG)
+    inbox: queue.SimpleQueue[tuple[str, bytes, int, int | None]] = queue.SimpleQueue()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),
+                   sender_time_ns(sample)))
+
+    subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
+    runtime.mode = "serving"
+    runtime.ready()
+    url = f"ws://{host}:{server.port}"
+    log.info("Foxglove live view of %s on %s", runtime.keys.all, url)
+    print(f"foxglove live view on {url}", flush=True)
+    try:
+        while runtime.running:
+            try:
+                item = inbox.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            t0 = time.perf_counter()
+            for record in stream.records(*item):
+                channels.log(record)
+            runtime.timer.record(time.perf_counter() - t0)
+            runtime.counters.add("msgs_in")
+    finally:
+        subscriber.undeclare()
+        server.stop()
+
+
+def main(robot: str, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+    with ServiceRuntime("foxglove", robot, priority="background") as runtime:
+        run_bridge(runtime, host, port)
