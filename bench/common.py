@@ -33,7 +33,8 @@ def machine() -> dict[str, str | int]:
 
 
 def pin_to_one_core() -> None:
-    """Run on one core (the issue's measurement condition), where the OS allows it."""
+    """Run on one core (what one service process gets, no second core to borrow), where the OS
+    allows it."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 

@@ -17,8 +17,9 @@ import numpy as np
 
 from bench.common import percentiles_ms, pin_to_one_core, save
 from vaeloco.dataset import generate_dataset, sample_command
+from vaeloco.loops import expert_loop
 from vaeloco.services.planner.expert import ExpertPlannerConfig
-from vaeloco.services.planner.expert_loop import ExpertLoop
+from vaeloco.shared.clock import ticks_in
 from vaeloco.shared.robots import ROBOT_NAMES
 
 
@@ -26,12 +27,12 @@ def bench_loop(robot: str, seconds: float, seed: int = 0,
                planner_config: ExpertPlannerConfig | None = None) -> dict:
     """Walk with a twist resampled every 5 s; per-tick wall time of each part of the loop, and
     its CPU time (the thread's; what a busy machine's preemption does not inflate)."""
-    loop = ExpertLoop(robot, seed=seed, planner_config=planner_config)
+    loop = expert_loop(robot, seed=seed, planner_config=planner_config)
     rng = np.random.default_rng(seed)
     command = np.zeros(3)
     wall = {part: [] for part in ("planner", "wbc", "sim")}
     cpu = {part: [] for part in ("planner", "wbc", "sim")}
-    for k in range(round(seconds * 400)):
+    for k in range(ticks_in(seconds)):
         if k % 2000 == 0:
             command = sample_command(rng)
         state = loop.state

@@ -25,6 +25,7 @@ import zenoh
 
 from bench.common import percentiles_ms, save
 from tests.helpers import loopback_system, wait_alive
+from vaeloco.shared.clock import ticks_in
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Stats, decode
 from vaeloco.shared.runtime import send_time_ns
@@ -77,7 +78,7 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
         for sub in subs:
             sub.undeclare()
         session.close()
-    ticks = round(seconds * 400)
+    ticks = ticks_in(seconds)
     state_to_command = [(sent["command"][k] - t) * 1e-9 for k, t in sent["state"].items()
                         if k in sent["command"]]
     state_to_plan = [(sent["plan"][k] - t) * 1e-9 for k, t in sent["state"].items()

@@ -22,12 +22,13 @@ import time
 from bench.common import percentiles_ms, save
 from vaeloco.calibrate import nominal_walk, summary
 from vaeloco.experiment import push_trial
-from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore
-from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
+from vaeloco.loops import WalkConfig, walk_loop
+from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
+from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 
 def bench_nominal(planner: str, minutes: float, seed: int, commands: str) -> dict:
-    loop = WalkLoop(WalkConfig(planner=planner, seed=seed, monitor=MonitorConfig(respond=False)))
+    loop = walk_loop(WalkConfig(planner=planner, seed=seed, monitor=MonitorConfig(respond=False)))
     walk = nominal_walk(loop, 60.0 * minutes, seed, commands, progress=True,
                         desc="nominal walk")
     return {"planner": planner, "commands": commands, "minutes": minutes, "seed": seed,
@@ -63,7 +64,7 @@ def bench_sweep(planner: str, forces: list[float], trials: int) -> dict:
 
 def bench_cost(model_names: list[str], ticks: int = 2000) -> dict:
     """Wall time of MonitorCore.step on a recorded expert walk (one thread)."""
-    loop = WalkLoop(WalkConfig(planner="expert", monitor=MonitorConfig(threshold=1e12)))
+    loop = walk_loop(WalkConfig(planner="expert", monitor=MonitorConfig(threshold=1e12)))
     records = [loop.step() for _ in range(ticks)]
     out = {}
     for name in model_names:

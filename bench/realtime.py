@@ -35,16 +35,18 @@ from mcap.reader import make_reader
 
 from bench.common import save
 from tests.helpers import loopback_system, wait_alive
+from vaeloco import gait_metrics
+from vaeloco import log as vaeloco_log
 from vaeloco.dataset import sample_command
 from vaeloco.launcher import scenario_amplitude
-from vaeloco.services.planner import expert_metrics
-from vaeloco.services.recorder.log_tools import load_states, recover
+from vaeloco.services.recorder.log_tools import recover
+from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.geometry import feet_world, rotation_matrix_from_quat_wxyz
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import GaitParams, decode
-from vaeloco.shared.robots import feet_world, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import get_robot
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
-DT_S = 1.0 / 400.0
 SETTLE_S = 1.0  # the issue's: tracking error from 1 s after each command
 RECORDER_DRAIN_S = 120.0  # a recorder behind on a busy machine gets this long to finish its file
 
@@ -134,10 +136,12 @@ def run_system(robot: str, seconds: float, swing_s: float, stance_s: float,
 
 
 def _log(path: Path, topics: list[str]) -> dict[str, list[tuple[int, dict]]]:
+    run = vaeloco_log.load(path, topics=topics)
     out: dict[str, list[tuple[int, dict]]] = {t: [] for t in topics}
-    with open(path, "rb") as stream:
-        for _, channel, message in make_reader(stream).iter_messages(topics=topics):
-            out[channel.topic].append((message.log_time, json.loads(message.data)))
+    for topic in topics:
+        if topic in run:
+            channel = run[topic]
+            out[topic] = list(zip(channel.log_time_ns.tolist(), channel.rows(), strict=True))
     return out
 
 
@@ -145,7 +149,7 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
             sent: list[tuple[int, list[float]]]) -> dict[str, Any]:
     """Gait, tracking and timing numbers from the recording."""
     keys = Keys(robot)
-    ep = load_states(mcap, keys.state)
+    ep = vaeloco_log.load(mcap, topics=[keys.state]).states()
     log = _log(mcap, [keys.state, keys.gait, keys.plan, keys.stats("sim"),
                       keys.stats("planner")])
     state_log_ns = np.array([t for t, _ in log[keys.state]])
@@ -168,7 +172,7 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
     height = ep["base_pos_world"][:, 2]
     fell = bool((height < 0.3).any())
     fall_index = int(np.argmax(height < 0.3)) if fell else len(t)
-    end = max(fall_index - round(0.5 / DT_S), 0) if fell else len(t)
+    end = max(fall_index - round(0.5 / TICK_S), 0) if fell else len(t)
     lin_t, ang_t, lin_e, ang_e = [], [], [], []
     for i, a in enumerate(starts):
         b = min(starts[i + 1] if i + 1 < len(starts) else len(t), end)
@@ -183,12 +187,12 @@ def analyse(mcap: Path, robot: str, swing_s: float, stance_s: float,
         ang_e.append(float(abs(err_e[2])))
 
     contact = ep["contact"][:end]
-    swings = expert_metrics.swing_durations_s(contact, DT_S)
-    stances = expert_metrics.full_stance_durations_s(contact, DT_S)
+    swings = gait_metrics.swing_durations_s(contact, TICK_S)
+    stances = gait_metrics.full_stance_durations_s(contact, TICK_S)
     feet = feet_world(ep["base_pos_world"][:end], ep["base_quat_world"][:end],
                                      ep["foot_pos_base"][:end])
-    apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
-                                            get_robot(robot).foot_radius_m, DT_S)
+    apex = gait_metrics.apex_clearances_m(feet[:, :, 2], contact,
+                                            get_robot(robot).foot_radius_m, TICK_S)
     up_z = rotation_matrix_from_quat_wxyz(ep["base_quat_world"])[:, 2, 2]  # base z · world z
     tilt = np.degrees(np.arccos(np.clip(up_z, -1.0, 1.0)))
     sim_stats = [s for _, s in log[keys.stats("sim")]]

@@ -13,13 +13,14 @@ import numpy as np
 
 from bench.common import percentiles_ms, pin_to_one_core, save
 from vaeloco.services.sim.core import SimConfig, SimCore
+from vaeloco.shared.clock import ticks_in
 from vaeloco.shared.messages import JointCommand, encode
 from vaeloco.shared.robots import ROBOT_NAMES
 
 
 def bench_robot(robot: str, seconds: float) -> dict:
     core = SimCore(SimConfig(robot=robot))
-    ticks = round(seconds * 400)
+    ticks = ticks_in(seconds)
     tick_s, encode_s = np.empty(ticks), np.empty(ticks)
     q_stand = core.backend.q_stand
     wall0 = time.perf_counter()

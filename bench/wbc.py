@@ -38,10 +38,11 @@ from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.wbc.config import FORMULATIONS, WbcConfig
 from vaeloco.services.wbc.core import WbcCore
+from vaeloco.shared.clock import ticks_in
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import Plan, RobotState
-from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot
 
-TICKS_PER_S = 400
 SWAY = StandPlannerConfig(sway_lateral_m=0.05, sway_yaw_rad=math.radians(10.0),
                           sway_frequency_hz=0.5)
 THREE_LEGS = StandPlannerConfig(lift_leg="LF", lift_start_s=0.5, shift_duration_s=1.5,
@@ -136,7 +137,7 @@ def platform_jitter(ticks: int) -> dict:
 
 def bench_robot(robot: str, ticks: int, formulation: str, repeats: int) -> dict:
     sway = closed_loop(robot, SWAY, ticks)["pairs"]
-    up_ticks = round(THREE_LEGS_UP_S * TICKS_PER_S)
+    up_ticks = ticks_in(THREE_LEGS_UP_S)
     three = closed_loop(robot, THREE_LEGS, up_ticks + ticks)["pairs"][up_ticks:]
     two = [(s, diagonal_plan(p)) for s, p in sway]
     return {"four_stance": replay(robot, sway, formulation, repeats),
@@ -148,11 +149,11 @@ def compare_formulations(robot: str, seconds: float, repeats: int) -> dict:
     """Closed-loop tracking and step time of each formulation (sway; three legs, LF up), and
     each formulation's own cost replayed on the same recorded sway (four and two stance)."""
     out = {}
-    window = round(1.0 * TICKS_PER_S)  # skip the planner's settle and fade-in
+    window = ticks_in(1.0)  # skip the planner's settle and fade-in
     for formulation in FORMULATIONS:
-        sway = closed_loop(robot, SWAY, round(seconds * TICKS_PER_S), formulation)
-        up = round(THREE_LEGS_UP_S * TICKS_PER_S)
-        three = closed_loop(robot, THREE_LEGS, up + round(seconds * TICKS_PER_S), formulation)
+        sway = closed_loop(robot, SWAY, ticks_in(seconds), formulation)
+        up = ticks_in(THREE_LEGS_UP_S)
+        three = closed_loop(robot, THREE_LEGS, up + ticks_in(seconds), formulation)
         out[formulation] = {
             "sway_pos_rms_mm": 1e3 * float(np.sqrt(np.mean(sway["pos_err_m"][window:] ** 2))),
             "sway_rot_rms_deg": math.degrees(float(np.sqrt(np.mean(
@@ -165,7 +166,7 @@ def compare_formulations(robot: str, seconds: float, repeats: int) -> dict:
             "not_ok_ticks": sum(s != "ok" for s in sway["statuses"] + three["statuses"]),
             "level2_fallbacks": sway["level2_failures"] + three["level2_failures"],
         }
-    pairs = closed_loop(robot, SWAY, round(seconds * TICKS_PER_S))["pairs"]
+    pairs = closed_loop(robot, SWAY, ticks_in(seconds))["pairs"]
     two = [(s, diagonal_plan(p)) for s, p in pairs]
     for formulation in FORMULATIONS:
         out[formulation]["four_stance"] = replay(robot, pairs, formulation, repeats)

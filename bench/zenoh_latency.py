@@ -16,6 +16,7 @@ import numpy as np
 
 from bench.common import percentiles_ms, save
 from tests.helpers import loopback_system, wait_alive
+from vaeloco.shared.clock import TICK_S, ticks_in
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import RobotState, decode
 from vaeloco.shared.runtime import send_time_ns
@@ -52,7 +53,7 @@ def measure(robot: str, seconds: float) -> dict:
         time.sleep(0.2)
         sub.undeclare()
         session.close()
-    expected = round(seconds * 400) + 1
+    expected = ticks_in(seconds) + 1
     return {"latency": percentiles_ms(latencies_s), "received": len(ks), "expected": expected,
             "lost": expected - len(set(ks)), "payload_bytes": int(np.median(sizes))}
 
@@ -62,8 +63,8 @@ def scheduler_jitter(ticks: int = 2000) -> dict:
     late_s = np.empty(ticks)
     for i in range(ticks):
         t0 = time.perf_counter()
-        time.sleep(0.0025)
-        late_s[i] = time.perf_counter() - t0 - 0.0025
+        time.sleep(TICK_S)
+        late_s[i] = time.perf_counter() - t0 - TICK_S
     return percentiles_ms(late_s)
 
 

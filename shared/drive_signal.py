@@ -52,7 +52,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-CONTROL_RATE_HZ = 400.0  # f_c
+from vaeloco.shared.clock import CONTROL_RATE_HZ
+
 _FRACTION_EPS = 1e-9  # a fraction this close to 1 has reached the next multiple of pi
 MIN_SWING_FRACTION = 0.5  # floor of the calibrated swing fraction f_p (tiny amplitudes)
 

@@ -39,12 +39,11 @@ from typing import Any
 
 import numpy as np
 
+from vaeloco.shared.geometry import roll_pitch_yaw, wrap_angle
 from vaeloco.shared.robots import CANONICAL_JOINT_NAMES, LEGS, ROBOT_SPECS
 
-CONTROL_RATE_HZ = 400.0  # f_c (§III)
 N_STATES = 80  # N (§IV-B)
 STRIDE_TICKS = 2  # r = f_c / f_enc, f_enc = 200 Hz (§IV-B)
-HORIZON_ROWS = 20  # current state + M = 19 future ones (§IV-B)
 CONTACT_TICKS = 3  # current + J - 1 = 2 future contact predictions (§IV-B)
 
 FEATURE_SLICES: dict[str, slice] = {
@@ -80,32 +79,6 @@ PAIR_A_LEGS = (0, 3)  # LF, RH: their joint touchdown re-anchors the control fra
 def torque_limit_nm(robot: str) -> float:
     """The torque limit [N*m] the features divide torques by (40 ANYmal B, 80 ANYmal C)."""
     return float(ROBOT_SPECS[robot].torque_limit_nm)
-
-
-def roll_pitch_yaw(quat_wxyz: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw) [rad] of (..., 4) quaternions w x y z -> (..., 3)."""
-    q = np.asarray(quat_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
-def quat_from_roll_pitch_yaw(roll: np.ndarray, pitch: np.ndarray,
-                             yaw: np.ndarray) -> np.ndarray:
-    """(..., 4) quaternions w x y z from ZYX Euler angles [rad]; inverse of roll_pitch_yaw."""
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
-
-
-def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Wrap to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - angle_rad, 2.0 * np.pi)
 
 
 @dataclass(frozen=True)

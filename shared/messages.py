@@ -22,6 +22,8 @@ from typing import Any, ClassVar, TypeVar
 import msgpack
 import numpy as np
 
+from vaeloco.shared.clock import TICK_S
+
 ARRAY_DTYPE = "<f8"
 ANY = -1  # a shape entry that accepts any length (the plan horizon)
 
@@ -223,7 +225,7 @@ class Push(Message):
 
     SCHEMA: ClassVar[str] = "vaeloco.Push"
     force_world: np.ndarray = _array(3, low=-MAX_PUSH_FORCE_N, high=MAX_PUSH_FORCE_N)  # N
-    duration_s: float = _float(0.0025, MAX_PUSH_DURATION_S)
+    duration_s: float = _float(TICK_S, MAX_PUSH_DURATION_S)  # at least one control tick
 
 
 @dataclass(frozen=True, eq=False)

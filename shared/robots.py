@@ -42,8 +42,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
+
 ROBOT_NAMES: tuple[str, ...] = ("anymal_b", "anymal_c")
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
+NUM_LEGS = len(LEGS)
 JOINTS_PER_LEG: tuple[str, ...] = ("HAA", "HFE", "KFE")
 CANONICAL_JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINTS_PER_LEG)
 NUM_JOINTS = len(CANONICAL_JOINT_NAMES)  # 12
@@ -146,29 +149,6 @@ class CanonicalState:
     base_twist_base: np.ndarray
     q: np.ndarray
     qd: np.ndarray
-
-
-def rotation_matrix_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix R_world_base (3, 3) of a quaternion (w, x, y, z), normalised first; for
-    an array (..., 4) of quaternions, the matrices (..., 3, 3)."""
-    quat = np.asarray(quat_wxyz, dtype=float)
-    w, x, y, z = np.moveaxis(quat / np.linalg.norm(quat, axis=-1, keepdims=True), -1, 0)
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ]
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
-
-
-def feet_world(base_pos_world: np.ndarray, base_quat_world: np.ndarray,
-               foot_pos_base: np.ndarray) -> np.ndarray:
-    """(T, 4, 3) foot positions in world from the base poses (T, 3), (T, 4 wxyz) and the feet
-    in the base frame (T, 12) or (T, 4, 3)."""
-    rotation = rotation_matrix_from_quat_wxyz(base_quat_world)  # (T, 3, 3) R_world_base
-    feet_base = np.asarray(foot_pos_base, dtype=float).reshape(len(rotation), 4, 3)
-    return np.asarray(base_pos_world, dtype=float)[:, None, :] + np.einsum(
-        "tij,tfj->tfi", rotation, feet_base)
 
 
 def _foot_sphere_from_urdf(urdf: ET.Element, foot_link: str) -> tuple[np.ndarray, float]:

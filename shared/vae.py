@@ -31,7 +31,8 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-from vaeloco.shared.features import CONTACT_TICKS, HORIZON_ROWS, N_STATES, STATE_DIM, STRIDE_TICKS
+from vaeloco.shared.clock import HORIZON_ROWS
+from vaeloco.shared.features import CONTACT_TICKS, N_STATES, STATE_DIM, STRIDE_TICKS
 
 ACTION_DIM = 3  # vx, vy [m/s], wz [rad/s] in the base frame (§III)
 FEET = 4

@@ -5,14 +5,16 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+from vaeloco.shared.clock import CONTROL_RATE_HZ
+
 CUTOFF_HZ = 10.0  # §IV-C
-RATE_HZ = 400.0  # f_c
 
 
 class LatentLowPass:
     """Per-dimension 2nd-order Butterworth low-pass, one ``step`` per control tick."""
 
-    def __init__(self, dims: int, cutoff_hz: float = CUTOFF_HZ, rate_hz: float = RATE_HZ) -> None:
+    def __init__(self, dims: int, cutoff_hz: float = CUTOFF_HZ,
+                 rate_hz: float = CONTROL_RATE_HZ) -> None:
         b, a = signal.butter(2, cutoff_hz, fs=rate_hz)
         self.b, self.a = b, a
         self._zi_unit = signal.lfilter_zi(b, a)  # steady state for a unit input

@@ -54,7 +54,7 @@ import dataclasses
 import numpy as np
 import torch
 
-from vaeloco.shared.features import CONTROL_RATE_HZ
+from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.vae import VaeNet
 from vaeloco.shared.vae_model import LatentInfo
 

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
+from vaeloco.closed_loop import ClosedLoop
 from vaeloco.dataset import COMMAND_RANGES, dataset_info, episode_seed, generate_dataset
-from vaeloco.services.planner.expert_loop import ExpertLoop
 from vaeloco.shared.episodes import STATE_ARRAYS, Episode
 
 EXACT = ("k", "t", "command_twist", "planned_contact", "gait", "contact")
@@ -106,7 +106,7 @@ def test_a_fallen_episode_is_dropped_and_listed(tmp_path, monkeypatch):
         calls["n"] += 1
         return "base height 0.1 m < 0.3 m (test)" if calls["n"] >= 400 else None
 
-    monkeypatch.setattr(ExpertLoop, "fall_reason", falls_after_a_second)
+    monkeypatch.setattr(ClosedLoop, "fall_reason", falls_after_a_second)
     card = generate_dataset("anymal_b", 0.05, 1, 1, tmp_path, episode_s=3.0, progress=False)
     assert list(tmp_path.glob("episode_*.npz")) == []
     assert card["counts"]["episodes_kept"] == 0 and card["counts"]["episodes_dropped"] == 1

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from vaeloco import gait_metrics
 from vaeloco.cli import main
+from vaeloco.loops import vae_loop
 from vaeloco.report import load_run, report
-from vaeloco.services.planner import expert_metrics
-from vaeloco.services.planner.vae_loop import VaeLoop
 from vaeloco.services.recorder.mcap_log import McapLogWriter
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import encode
@@ -24,14 +24,15 @@ SECONDS = 6.0
 def run_log(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("report") / "walk.mcap"
     keys = Keys("anymal_b")
-    loop = VaeLoop("anymal_b")
+    loop = vae_loop("anymal_b")
     loop.request(swing_s=0.5, stance_s=0.075, amplitude=loop.planner.latent.drive_amplitude,
                  vx=0.2)
-    writer = McapLogWriter(path)
+    writer = McapLogWriter(path, "anymal_b")
     log_ns = 0
     gait = None
     for _ in range(round(SECONDS * 400)):
-        state, plan, _ = loop.step()
+        tick = loop.step()
+        state, plan = tick.state, tick.plan
         if loop.operator.gait != gait:
             gait = loop.operator.gait
             writer.write(keys.gait, encode(gait), log_ns)
@@ -49,7 +50,7 @@ def test_report_writes_the_plots_and_measured_numbers(run_log: Path, tmp_path: P
     for name in ("gait_diagram.png", "durations.png", "twist.png", "latent.png", "summary.json"):
         assert (out / name).stat().st_size > 200, name
     run = load_run(run_log)
-    swings = expert_metrics.swing_durations_s(run.states["contact"], 1 / 400)
+    swings = gait_metrics.swing_durations_s(run.states["contact"], 1 / 400)
     assert summary["swings"] == swings.size > 6
     assert summary["states"] == round(SECONDS * 400)
     # The gait in effect follows the operator's rate-limited ramp to the request.
@@ -65,6 +66,6 @@ def test_report_cli_and_a_log_without_states(run_log: Path, tmp_path: Path) -> N
     assert result.exit_code == 0, result.output
     assert "swing_s 0.5000: measured median" in result.output
     empty = tmp_path / "empty.mcap"
-    McapLogWriter(empty).close()
+    McapLogWriter(empty, "anymal_b").close()
     result = CliRunner().invoke(main, ["report", str(empty)])
     assert result.exit_code != 0 and "no vaeloco sim/state channel" in result.output

@@ -1,7 +1,7 @@
 """``vaeloco calibrate``: the monitor's ELBO threshold from nominal walking (paper §V-H: walk the
 robot normally for 2 min while recording the ELBO; the threshold sits above what it showed).
 
-The whole system runs in one process in lockstep (:class:`services.monitor.walk.WalkLoop`: sim,
+The whole system runs in one process in lockstep (:func:`vaeloco.loops.walk_loop`: sim,
 planner, WBC, operator and monitor cores), with the monitor detecting nothing and responding
 never. Nominal walking (ours): the planner's nominal gait, and a twist command drawn uniformly
 from the dataset's ranges every ``resample_s`` (``commands="random"``, what the data were made
@@ -26,7 +26,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from vaeloco.closed_loop import ClosedLoop
 from vaeloco.dataset import COMMAND_RANGES
+from vaeloco.loops import WalkConfig, walk_loop
 from vaeloco.services.monitor.core import (
     CALIBRATION_FORMAT,
     DEFAULT_MODEL,
@@ -35,10 +37,11 @@ from vaeloco.services.monitor.core import (
     calibration_path,
     file_sha256,
 )
-from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
+from vaeloco.shared.clock import CONTROL_RATE_HZ
 
 NO_THRESHOLD = 1e12  # what the monitor compares with while calibrating (never crossed)
 PERCENTILES = (50, 90, 99, 99.9)
+PROGRESS_TICKS = round(CONTROL_RATE_HZ)  # the progress bar moves every simulated second
 
 
 def summary(values: np.ndarray) -> dict[str, float]:
@@ -50,7 +53,7 @@ def summary(values: np.ndarray) -> dict[str, float]:
     return out
 
 
-def nominal_walk(loop: WalkLoop, seconds: float, seed: int, commands: str = "random",
+def nominal_walk(loop: ClosedLoop, seconds: float, seed: int, commands: str = "random",
                  resample_s: float = 5.0, progress: bool = False,
                  desc: str = "walking") -> dict[str, Any]:
     """Walk ``loop`` nominally for ``seconds`` of robot time; returns the armed ELBO samples
@@ -58,8 +61,8 @@ def nominal_walk(loop: WalkLoop, seconds: float, seed: int, commands: str = "ran
     if commands not in ("random", "none"):
         raise ValueError(f"commands must be 'random' or 'none', not {commands!r}")
     rng = np.random.default_rng(seed)
-    ticks = round(seconds * RATE_HZ)
-    resample = max(1, round(resample_s * RATE_HZ))
+    ticks = round(seconds * CONTROL_RATE_HZ)
+    resample = max(1, round(resample_s * CONTROL_RATE_HZ))
     rows: list[tuple[int, float, float, float]] = []
     events: list[dict[str, Any]] = []
     twists: list[list[float]] = []
@@ -69,7 +72,7 @@ def nominal_walk(loop: WalkLoop, seconds: float, seed: int, commands: str = "ran
         if commands == "random" and i % resample == 0:
             twist = [float(rng.uniform(*bounds)) for bounds in COMMAND_RANGES.values()]
             loop.set_twist(*twist)
-            twists.append([i / RATE_HZ, *twist])
+            twists.append([i / CONTROL_RATE_HZ, *twist])
         record = loop.step()
         sample = record.monitor.sample
         if sample is not None and sample.armed:
@@ -77,8 +80,8 @@ def nominal_walk(loop: WalkLoop, seconds: float, seed: int, commands: str = "ran
         if record.monitor.event is not None:
             events.append({"k": record.monitor.event.k, "kind": record.monitor.event.kind,
                            "elbo": record.monitor.event.elbo})
-        if (i + 1) % 400 == 0:
-            bar.update(400)
+        if (i + 1) % PROGRESS_TICKS == 0:
+            bar.update(PROGRESS_TICKS)
         if record.fell is not None:
             fell = {"t_s": float(record.state.t), "reason": record.fell}
             break
@@ -123,7 +126,7 @@ def calibrate(robot: str = "anymal_b", minutes: float = 2.0, planner: str = "vae
         raise ValueError("minutes must be > 0 and margin >= 0")
     model_path = Path(model_path)
     monitor = MonitorConfig(model_path=model_path, threshold=NO_THRESHOLD, respond=False)
-    loop = WalkLoop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
+    loop = walk_loop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
                                swing_s=swing_s))
     walk = nominal_walk(loop, 60.0 * minutes, seed, commands, resample_s, progress,
                         desc=f"calibrating ({planner})")

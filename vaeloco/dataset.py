@@ -1,8 +1,8 @@
 """The VAE's training dataset (paper §IV-A): the expert trotting in MuJoCo under random twist
 commands, recorded as episodes.
 
-Each worker process composes SimCore + ExpertPlanner + WbcCore in lockstep (no Zenoh; see
-``vaeloco.services.planner.expert_loop``). An episode starts from the standing pose and lasts
+Each worker process steps SimCore + ExpertPlanner + WbcCore in lockstep (no Zenoh; see
+``vaeloco.loops.expert_loop``). An episode starts from the standing pose and lasts
 ``episode_s``; every ``resample_s`` the twist command is drawn uniformly from COMMAND_RANGES
 (base frame). Each tick records the RobotState the tick started from, the command in effect
 (``command_twist``), the planner's contact for that tick (``planned_contact``) and the gait
@@ -32,21 +32,22 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vaeloco.services.planner import expert_metrics
+from vaeloco import gait_metrics
+from vaeloco.loops import expert_loop, expert_wbc_config
 from vaeloco.services.planner.expert import ExpertPlannerConfig
-from vaeloco.services.planner.expert_loop import ExpertLoop, expert_wbc_config
 from vaeloco.shared import zmp
+from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
-from vaeloco.shared.robots import feet_world, get_robot
+from vaeloco.shared.geometry import feet_world
+from vaeloco.shared.robots import get_robot
 
-RATE_HZ = 400.0
-DT_S = 1.0 / RATE_HZ
-# Uniform twist command ranges, base frame (the issue's; paper §IV-A samples the twist uniformly).
+# Uniform twist command ranges, base frame (ours: what the expert tracks; paper §IV-A samples
+# the twist uniformly).
 COMMAND_RANGES: dict[str, tuple[float, float]] = {
     "vx_mps": (-0.3, 0.5), "vy_mps": (-0.2, 0.2), "wz_radps": (-0.5, 0.5)}
 PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 CARD_NAME = "dataset.json"
-PROGRESS_EVERY_TICKS = 400  # a worker reports its progress every simulated second
+PROGRESS_EVERY_TICKS = round(CONTROL_RATE_HZ)  # a worker reports every simulated second
 # The dataset's WBC setting: the joint PD's swing kp [N m/rad] the ANYmal B dataset was generated
 # with (softer than the WBC default, which ran the swing legs ahead of the plan while the WBC held
 # the end-of-tick reference over the tick). Kept, so the dataset's definition does not change.
@@ -90,11 +91,11 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     with the ZMP distances (arrays, popped by the caller)."""
     start = time.perf_counter()
     config = ExpertPlannerConfig()
-    loop = ExpertLoop(job.robot, seed=job.seed, planner_config=config,
-                      wbc_config=expert_wbc_config(job.robot, DATASET_WBC_SWING_KP))
+    loop = expert_loop(job.robot, seed=job.seed, planner_config=config,
+                       wbc_config=expert_wbc_config(job.robot, DATASET_WBC_SWING_KP))
     rng = np.random.default_rng(job.seed)
-    ticks = round(job.duration_s * RATE_HZ)
-    resample_ticks = max(1, round(job.resample_s * RATE_HZ))
+    ticks = round(job.duration_s * CONTROL_RATE_HZ)
+    resample_ticks = max(1, round(job.resample_s * CONTROL_RATE_HZ))
     gait_row = np.array([config.swing_s, config.stance_s, config.step_height_m])
     recorder = EpisodeRecorder()
     plan_rows: dict[str, list[np.ndarray]] = {name: [] for name in (
@@ -107,32 +108,33 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     for k in range(ticks):
         if k % resample_ticks == 0:
             command = sample_command(rng)
-            commands.append([k * DT_S, *command.tolist()])
-        state, plan, _ = loop.step(config.gait(*command))
+            commands.append([k * TICK_S, *command.tolist()])
+        tick = loop.step(config.gait(*command))
+        state, plan = tick.state, tick.plan
         recorder.add(state, command_twist=command, planned_contact=plan.contact[0],
                      gait=gait_row)
         for name, rows in plan_rows.items():
             rows.append(getattr(plan, name)[0])
-        fell = loop.fall_reason()
+        fell = tick.fell
         if progress is not None and (k + 1) % PROGRESS_EVERY_TICKS == 0:
-            progress.put((k + 1 - reported) * DT_S)
+            progress.put((k + 1 - reported) * TICK_S)
             reported = k + 1
         if fell is not None:
             break
     if progress is not None:
-        progress.put((ticks - reported) * DT_S)  # the rest, also for a fallen episode
+        progress.put((ticks - reported) * TICK_S)  # the rest, also for a fallen episode
     wall_s = time.perf_counter() - start
     summary: dict[str, Any] = {
         "index": job.index, "seed": job.seed, "duration_s": job.duration_s,
         "commands": commands, "wall_s": wall_s,
-        "sim_s_per_wall_s": len(recorder) * DT_S / wall_s}
+        "sim_s_per_wall_s": len(recorder) * TICK_S / wall_s}
     if fell is not None:
-        summary.update(fell=True, fell_at_s=len(recorder) * DT_S, reason=fell)
+        summary.update(fell=True, fell_at_s=len(recorder) * TICK_S, reason=fell)
         return summary
 
     planner_config = dataclasses.asdict(config)
     episode = recorder.episode(robot=job.robot, index=job.index, seed=job.seed, fell=False,
-                               rate_hz=RATE_HZ, commands=commands, planner=planner_config,
+                               rate_hz=CONTROL_RATE_HZ, commands=commands, planner=planner_config,
                                wbc_swing_kp=DATASET_WBC_SWING_KP,
                                wbc_joint_reference=WBC_JOINT_REFERENCE)
     file = Path(job.out) / f"episode_{job.index:04d}.npz"
@@ -148,11 +150,11 @@ def _measure(episode: Episode, job: EpisodeJob) -> dict[str, float]:
     contact = episode["contact"]
     feet = feet_world(episode["base_pos_world"], episode["base_quat_world"],
                                      episode["foot_pos_base"])
-    swings = expert_metrics.swing_durations_s(contact, DT_S)
-    stances = expert_metrics.full_stance_durations_s(contact, DT_S)
-    apex = expert_metrics.apex_clearances_m(feet[:, :, 2], contact,
-                                            get_robot(job.robot).foot_radius_m, DT_S)
-    lin, ang = expert_metrics.twist_tracking_errors(episode["t"], episode["base_twist_base"],
+    swings = gait_metrics.swing_durations_s(contact, TICK_S)
+    stances = gait_metrics.full_stance_durations_s(contact, TICK_S)
+    apex = gait_metrics.apex_clearances_m(feet[:, :, 2], contact,
+                                            get_robot(job.robot).foot_radius_m, TICK_S)
+    lin, ang = gait_metrics.twist_tracking_errors(episode["t"], episode["base_twist_base"],
                                                     episode["command_twist"])
 
     def median(values: np.ndarray) -> float | None:
@@ -172,7 +174,7 @@ def _zmp_distances(episode: Episode, robot: str,
     feet = feet_world(episode["base_pos_world"], episode["base_quat_world"],
                                      episode["foot_pos_base"])
     args = (episode["base_pos_world"], episode["base_quat_world"], episode["base_twist_base"],
-            episode["q"], episode["qd"], RATE_HZ)
+            episode["q"], episode["qd"], CONTROL_RATE_HZ)
     sources = {
         "executed_centroidal": zmp.zmp_from_trajectory(model, *args),
         "executed_com_only": zmp.zmp_from_trajectory(model, *args,
@@ -183,7 +185,7 @@ def _zmp_distances(episode: Episode, robot: str,
            for name, point in sources.items()}
     planned = zmp.zmp_from_trajectory(
         model, plan_rows["base_pos_world"], plan_rows["base_quat_world"],
-        plan_rows["base_twist_base"], plan_rows["q"], plan_rows["qd"], RATE_HZ)
+        plan_rows["base_twist_base"], plan_rows["q"], plan_rows["qd"], CONTROL_RATE_HZ)
     out["planned_centroidal"] = zmp.support_line_distances(
         planned, plan_rows["foot_pos_world"], plan_rows["contact"], plan_rows["base_quat_world"])
     return {name: values[np.isfinite(values)] for name, values in out.items()}
@@ -266,14 +268,14 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
             distances.setdefault(name, []).append(values)
     zmp_card = {name: _distance_summary(np.concatenate(chunks))
                 for name, chunks in distances.items()}
-    sim_s = sum(s["ticks"] * DT_S for s in kept) + sum(s["fell_at_s"] for s in dropped)
+    sim_s = sum(s["ticks"] * TICK_S for s in kept) + sum(s["fell_at_s"] for s in dropped)
     episode_wall_s = sum(s["wall_s"] for s in summaries)
     return {
         "name": f"vaeloco expert trot, {robot}",
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "parameters": {
             "robot": robot, "minutes": minutes, "workers": workers, "seed": seed,
-            "episode_s": episode_s, "resample_s": resample_s, "rate_hz": RATE_HZ,
+            "episode_s": episode_s, "resample_s": resample_s, "rate_hz": CONTROL_RATE_HZ,
             "command_ranges": {k: list(v) for k, v in COMMAND_RANGES.items()},
             "gait": {"swing_s": config.swing_s, "stance_s": config.stance_s,
                      "step_height_m": config.step_height_m},
@@ -288,7 +290,7 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
         "counts": {
             "episodes_planned": len(summaries), "episodes_kept": len(kept),
             "episodes_dropped": len(dropped), "ticks": int(sum(s["ticks"] for s in kept)),
-            "minutes_kept": sum(s["ticks"] for s in kept) * DT_S / 60.0,
+            "minutes_kept": sum(s["ticks"] for s in kept) * TICK_S / 60.0,
         },
         "episodes": kept,
         "dropped": [{"index": s["index"], "seed": s["seed"], "fell_at_s": s["fell_at_s"],

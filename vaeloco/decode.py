@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vaeloco.shared.drive_signal import CONTROL_RATE_HZ, DriveSignal
+from vaeloco.shared.clock import CONTROL_RATE_HZ
+from vaeloco.shared.drive_signal import DriveSignal
 from vaeloco.shared.features import FEATURE_SLICES, window_offsets
 from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_latent import PAIR_A, PAIR_B, segments

@@ -1,6 +1,7 @@
 """Closed-loop evaluation of a VAE checkpoint: ``vaeloco evaluate MODEL [--recipe paper]``.
 
-In one process, lockstep (sim + VAE planner + WBC + operator: :class:`VaeLoop`), each row a
+In one process, lockstep (sim + VAE planner + WBC + operator: :func:`vaeloco.loops.vae_loop`),
+each row a
 fresh run from the standing pose that first trots at the dataset's gait (swing 0.5 s, stance
 0.075 s) for ``warmup_s``, then asks the operator for the row's gait (rate-limited as over
 Zenoh), settles and measures. Everything is measured from the sim's RobotState (contacts from
@@ -33,9 +34,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vaeloco.services.planner import expert_metrics
-from vaeloco.services.planner.vae_loop import DT_S, VaeLoop
+from vaeloco import gait_metrics
+from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 from vaeloco.shared.vae_model import load_model
 
@@ -88,9 +90,9 @@ class Run:
     """A fresh closed loop that trots at the dataset's gait first."""
 
     def __init__(self, model_path: Path, config: EvaluationConfig) -> None:
-        self.loop = VaeLoop(config.robot, seed=config.seed,
-                            planner_config=VaePlannerConfig(model_path=Path(model_path),
-                                                            recipe=config.recipe))
+        self.loop = vae_loop(config.robot, seed=config.seed,
+                             planner_config=VaePlannerConfig(model_path=Path(model_path),
+                                                             recipe=config.recipe))
         self.latent = self.loop.planner.latent
         self.amplitude = float(self.latent.drive_amplitude)
         self.trace = Trace()
@@ -106,11 +108,11 @@ class Run:
         """Step for ``seconds`` of robot time, recording; False once the robot has fallen."""
         planner = self.loop.planner
         trot_dim = self.latent.trot_dim
-        for _ in range(round(seconds / DT_S)):
+        for _ in range(round(seconds / TICK_S)):
             if self.fell is not None:
                 return False
-            self.loop.step()
-            state = self.loop.state
+            tick = self.loop.step()
+            state = tick.next_state
             self.trace.t.append(float(state.t))
             self.trace.contact.append(np.asarray(state.contact, dtype=float))
             self.trace.height.append(float(state.base_pos_world[2]))
@@ -119,12 +121,12 @@ class Run:
             encoded = planner.last_z_encoded
             self.trace.trot_encoded.append(
                 math.nan if encoded is None or trot_dim is None else float(encoded[trot_dim]))
-            self.fell = self.loop.fall_reason()
+            self.fell = tick.fell
         return self.fell is None
 
 
 def swing_median_s(contact: np.ndarray) -> tuple[float, int]:
-    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    swings = gait_metrics.swing_durations_s(contact, TICK_S)
     return (float(np.median(swings)) if swings.size else math.nan), int(swings.size)
 
 
@@ -185,7 +187,7 @@ def stance_zero_row(model_path: Path, config: EvaluationConfig,
     start = run.t_s
     run.advance(config.measure_s)
     data = run.trace.arrays(since_s=start)
-    full = expert_metrics.full_stance_durations_s(data["contact"], DT_S)
+    full = gait_metrics.full_stance_durations_s(data["contact"], TICK_S)
     return {"swing_s": swing_s, "stance_s": 0.0, "fell": run.fell,
             "full_support_median_s": float(np.median(full)) if full.size else math.nan,
             "full_supports": int(full.size)}
@@ -215,11 +217,11 @@ def mid_swing_row(model_path: Path, config: EvaluationConfig, from_s: float = 0.
     run.loop.request(swing_s=from_s)
     run.advance(config.settle_s)
     # wait until a foot has been in the air for half the swing, then ask for the new cadence
-    for _ in range(round(2.0 * from_s / DT_S)):
-        air = np.asarray(run.trace.contact[-round(0.5 * from_s / DT_S):]) < 0.5
+    for _ in range(round(2.0 * from_s / TICK_S)):
+        air = np.asarray(run.trace.contact[-round(0.5 * from_s / TICK_S):]) < 0.5
         if air.all(axis=0).any() or run.fell is not None:
             break
-        run.advance(DT_S)
+        run.advance(TICK_S)
     changed_at = run.t_s
     run.loop.request(swing_s=to_s)
     run.advance(config.settle_s + config.measure_s)

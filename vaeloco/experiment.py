@@ -1,5 +1,5 @@
 """The monitor's experiments (paper §V-H, §V-I), in one process, lockstep
-(:class:`vaeloco.services.monitor.walk.WalkLoop`: sim, planner, WBC, operator and monitor cores).
+(:func:`vaeloco.loops.walk_loop`: sim, planner, WBC, operator and monitor cores).
 
 ``push``: the range of rejectable pushes. The robot walks in place at a constant swing duration,
 is pushed sideways (world y) for 0.1 s, and survives if it has not fallen ``observe_s`` after
@@ -29,8 +29,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig
-from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
+from vaeloco.loops import WalkConfig, walk_loop
+from vaeloco.services.monitor.core import MonitorConfig
+from vaeloco.shared.clock import CONTROL_RATE_HZ
+from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 PUSH_DURATION_S = 0.1  # the issue's 0.1 s pushes
 DETECTION_WINDOW_S = 0.05  # the issue's "detected within 50 ms of its start"
@@ -54,10 +56,10 @@ def push_trial(force_n: float, swing_s: float | None = None, respond: bool = Fal
                direction: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> dict[str, Any]:
     """Walk in place, push for 0.1 s at ``push_at_s``, watch ``observe_s``; what happened."""
     monitor = MonitorConfig(model_path=model_path, threshold=threshold, respond=respond)
-    loop = WalkLoop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
+    loop = walk_loop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
                                swing_s=swing_s))
-    push_tick = round(push_at_s * RATE_HZ)
-    end_tick = push_tick + round(observe_s * RATE_HZ)
+    push_tick = round(push_at_s * CONTROL_RATE_HZ)
+    end_tick = push_tick + round(observe_s * CONTROL_RATE_HZ)
     onset_k: int | None = None
     pre_max = 0.0
     post_max = 0.0
@@ -90,7 +92,7 @@ def push_trial(force_n: float, swing_s: float | None = None, respond: bool = Fal
             fell = {"t_s": float(record.state.t), "reason": record.fell, "before_push": not after}
             break
     onset = push_tick if onset_k is None else onset_k
-    latency_ms = None if detect_k is None else 1e3 * (detect_k - onset) / RATE_HZ
+    latency_ms = None if detect_k is None else 1e3 * (detect_k - onset) / CONTROL_RATE_HZ
     return {
         "force_n": force_n, "swing_s": loop.gait0.swing_s,
         "respond": respond, "planner": planner, "robot": robot, "push_at_s": push_at_s,
@@ -187,10 +189,10 @@ def transfer_experiment(samples: int = 25_000, planner: str = "vae",
     values: dict[str, dict[str, np.ndarray]] = {}
     walks: dict[str, Any] = {}
     for robot in ("anymal_b", "anymal_c"):
-        loop = WalkLoop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
+        loop = walk_loop(WalkConfig(robot=robot, planner=planner, seed=seed, monitor=monitor,
                                    swing_s=swing_s))
         # Samples come every `every_ticks`, after the window and warm-up (~1.4 s).
-        seconds = samples * monitor.every_ticks / RATE_HZ + 2.0
+        seconds = samples * monitor.every_ticks / CONTROL_RATE_HZ + 2.0
         walk = nominal_walk(loop, seconds, seed, "random", progress=progress,
                             desc=f"{robot} ({planner})")
         if walk["fell"] is not None:

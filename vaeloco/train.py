@@ -41,6 +41,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.episodes import Episode
 from vaeloco.shared.features import (
     AnchorConfig,
@@ -214,7 +215,7 @@ def q_jerk_stats(episodes: list[EpisodeArrays]) -> dict[str, float]:
     """Finite-difference jerk [rad/s^3] of the measured joint angles (the smoothness the expert's
     data has, a reference for decoded trajectories): percentiles over all joints and ticks."""
     jerk = np.concatenate([np.abs(np.diff(ep.features[:, :12], n=3, axis=0)).ravel()
-                           for ep in episodes]) * 400.0 ** 3
+                           for ep in episodes]) * CONTROL_RATE_HZ ** 3
     return {"p99": float(np.percentile(jerk, 99)), "p999": float(np.percentile(jerk, 99.9)),
             "max": float(jerk.max())}
 
@@ -346,7 +347,8 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
     train_ticks = sum(episodes[n].features.shape[0] for n in train_names)
     data_info = {"path": str(data), "train_episodes": len(train_names),
                  "val_episodes": len(val_names), "skipped_fell": skipped,
-                 "train_hours": train_ticks / 400.0 / 3600.0, "train_windows": len(train_set),
+                 "train_hours": train_ticks / CONTROL_RATE_HZ / 3600.0,
+                 "train_windows": len(train_set),
                  "contact_target": contact_target}
     jerk_ref = q_jerk_stats([episodes[n] for n in val_names])
     metrics_path = out / "metrics.jsonl"

@@ -70,17 +70,14 @@ from typing import Any
 
 import numpy as np
 
-from vaeloco.services.planner.vae_planner import (
-    DEFAULT_MODEL,  # the same VAE as the planner (§III-C)
-)
 from vaeloco.shared.features import FeatureBuffer
 from vaeloco.shared.messages import DisturbanceEvent, Elbo, GaitOverride, GaitParams, RobotState
+from vaeloco.shared.model_paths import DEFAULT_MODEL  # the planner's VAE (§III-C)
 from vaeloco.shared.robots import ROBOT_SPECS
 from vaeloco.shared.vae_model import VaeModel, load_model
 
 log = logging.getLogger("vaeloco.monitor")
 
-RATE_HZ = 400.0  # f_c
 CALIBRATION_NAME = "monitor.json"  # beside the checkpoint
 CALIBRATION_FORMAT = "vaeloco.monitor/1"
 PAPER_THRESHOLD = 11.0  # §V-H: the ELBO threshold of the push experiments on the real robot

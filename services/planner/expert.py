@@ -33,7 +33,6 @@ walked in place, which moves the feet from the standing to the walking footprint
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,7 +48,6 @@ from vaeloco.services.planner.footholds import (
     FootholdConfig,
     clip_shift,
     neutral_foothold_world,
-    rotation_2d,
 )
 from vaeloco.services.planner.gait_schedule import (
     Phase,
@@ -59,12 +57,12 @@ from vaeloco.services.planner.gait_schedule import (
     swing_pair,
 )
 from vaeloco.services.planner.leg_ik import LegKinematics
-from vaeloco.services.planner.stand import HORIZON, RATE_HZ, STAND_SAG_M
+from vaeloco.services.planner.stand import STAND_SAG_M
 from vaeloco.services.planner.swing import swing_foot
+from vaeloco.shared.clock import HORIZON_ROWS, TICK_S
+from vaeloco.shared.geometry import rotation_2d, rotation_matrix_from_quat_wxyz, wrap_angle, yaw_of
 from vaeloco.shared.messages import GaitParams, Plan, RobotState
-from vaeloco.shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
-
-DT_S = 1.0 / RATE_HZ
+from vaeloco.shared.robots import LEGS, Robot
 
 
 @dataclass(frozen=True)
@@ -80,7 +78,7 @@ class ExpertPlannerConfig:
     # far outwards along x, at the standing width (ours: keeps B's hip and knee torques in
     # two-foot stance well below its 40 N m at full stride; the standing feet are 0.11 m out).
     footprint_x_offset_m: float = 0.0
-    horizon: int = HORIZON  # plan rows at 400 Hz (paper §III: current + 19 future states)
+    horizon: int = HORIZON_ROWS  # plan rows at 400 Hz (paper §III: current + 19 future states)
     lookahead_segments: int = 4  # base planner: rest of this segment + one gait cycle
     max_accel_mps2: float = 1.0  # rate limit of the commanded linear velocity (ours)
     max_yaw_accel_radps2: float = 2.0  # rate limit of the commanded yaw rate (ours)
@@ -110,14 +108,6 @@ class ExpertPlannerConfig:
         """The configured trot timing with a twist command (m/s, m/s, rad/s; base frame)."""
         return GaitParams(swing_s=self.swing_s, stance_s=self.stance_s, amplitude=1.0,
                           vx=vx, vy=vy, wz=wz)
-
-
-def yaw_of(rot_world_base: np.ndarray) -> float:
-    return math.atan2(rot_world_base[1, 0], rot_world_base[0, 0])
-
-
-def wrap_angle(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -200,7 +190,7 @@ class ExpertPlanner:
             self._start(state, measured)
             elapsed_s = 0.0
         else:
-            elapsed_s = max(state.k - self._k, 0) * DT_S
+            elapsed_s = max(state.k - self._k, 0) * TICK_S
             self.schedule.advance(elapsed_s, self._gait)
         self._k = state.k
         self._gait = gait
@@ -305,7 +295,7 @@ class ExpertPlanner:
                     and (gait.swing_s, gait.stance_s) == (last.gait.swing_s, last.gait.stance_s)
                     and np.abs(self._twist_cmd - last.twist_cmd).max()
                     <= cfg.base_replan_twist_change):
-                age_s = age_ticks * DT_S
+                age_s = age_ticks * TICK_S
                 com, com_vel, _ = last.base.com_at(np.array([age_s]))
                 if (np.abs(com[0] - measured.com_world[0:2]).max() <= cfg.base_replan_com_error_m
                         and np.abs(com_vel[0] - measured.com_vel_world[0:2]).max()
@@ -379,7 +369,7 @@ class ExpertPlanner:
         c, s = np.cos(yaw), np.sin(yaw)
         change = np.column_stack([c * change_base[:, 0] - s * change_base[:, 1],
                                   s * change_base[:, 0] + c * change_base[:, 1]])
-        rate = np.gradient(change, DT_S, axis=0)
+        rate = np.gradient(change, TICK_S, axis=0)
         return change, rate
 
     def _rows(self, state: RobotState, measured: MeasuredState, base: BaseMotion,
@@ -387,7 +377,7 @@ class ExpertPlanner:
         """The plan's rows: base from the CoM motion (solved ``base_age_s`` ago), feet, joints by
         inverse kinematics."""
         horizon = self.config.horizon
-        t = np.arange(horizon) * DT_S
+        t = np.arange(horizon) * TICK_S
         com, com_vel, _ = base.com_at(t + base_age_s)
         wz = self._twist_cmd[2]
         yaw = self._yaw_ref + wz * t
@@ -397,7 +387,7 @@ class ExpertPlanner:
         rot = np.zeros((horizon, 3, 3))
         rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = c, -s, s, c
         rot[:, 2, 2] = 1.0
-        phases = self.schedule.preview(horizon, DT_S, gait)
+        phases = self.schedule.preview(horizon, TICK_S, gait)
         feet, feet_vel = self._feet_rows(measured, phases, gait)
 
         # Base = CoM - (CoM relative to the base): measured now, then moved by the planned legs

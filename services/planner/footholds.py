@@ -15,16 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vaeloco.shared.geometry import rotation_2d
+
 
 @dataclass(frozen=True)
 class FootholdConfig:
     # Reach: a foothold stays within this box around its neutral point (heading x, y) [m] (ours).
     max_shift_m: tuple[float, float] = (0.20, 0.15)
-
-
-def rotation_2d(yaw_rad: float) -> np.ndarray:
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s], [s, c]])
 
 
 def pose_after(base_xy_world: np.ndarray, yaw_rad: float, v_base: np.ndarray, wz_radps: float,

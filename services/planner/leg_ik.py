@@ -12,9 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vaeloco.shared.robots import JOINTS_PER_LEG, LEGS, Robot
-
-NUM_LEGS = len(LEGS)
+from vaeloco.shared.robots import JOINTS_PER_LEG, LEGS, NUM_LEGS, Robot
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -25,11 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from vaeloco.shared.clock import CONTROL_RATE_HZ, HORIZON_ROWS
+from vaeloco.shared.geometry import quat_from_yaw, rotation_matrix_from_quat_wxyz, yaw_of
 from vaeloco.shared.messages import GaitParams, Plan, RobotState
-from vaeloco.shared.robots import LEGS, Robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import LEGS, Robot
 
-RATE_HZ = 400.0  # f_c (DESIGN §4)
-HORIZON = 20  # rows: the current tick + the next 19 (paper §III: M = 19 future states)
 STAND_SAG_M = 0.005  # ours: the base sits a few mm below the nominal height on soft contacts
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -52,7 +52,7 @@ class StandPlannerConfig:
     # How far (0..1) the CoM moves from the middle of the four feet towards the centroid of the
     # three support feet; 1 over-stretches the far leg of ANYmal C (its knee straightens).
     support_shift_fraction: float = 0.6
-    horizon: int = HORIZON
+    horizon: int = HORIZON_ROWS
     gait: GaitParams = field(default_factory=GaitParams)  # amplitude 0: standing
 
     def __post_init__(self) -> None:
@@ -108,8 +108,9 @@ class StandPlanner:
         self._com_offset_base = np.zeros(3)
 
     # ------------------------------------------------------------------------------ API
-    def plan(self, state: RobotState) -> Plan:
-        """The plan for ticks state.k .. state.k + horizon - 1."""
+    def plan(self, state: RobotState, gait: GaitParams | None = None) -> Plan:
+        """The plan for ticks state.k .. state.k + horizon - 1. ``gait`` is ignored: the stand
+        planner's motion is its configuration (it sends ``config.gait``, standing)."""
         if self._k0 is None:
             self._capture(state)
         for k in [k for k in self._rows if k < state.k]:
@@ -134,7 +135,7 @@ class StandPlanner:
 
     def time_s(self, k: int) -> float:
         """Planner time of tick ``k`` [s] (0 at the first state seen)."""
-        return 0.0 if self._k0 is None else (k - self._k0) / RATE_HZ
+        return 0.0 if self._k0 is None else (k - self._k0) / CONTROL_RATE_HZ
 
     # ------------------------------------------------------------------------------ internals
     def _capture(self, state: RobotState) -> None:
@@ -142,7 +143,7 @@ class StandPlanner:
         rot = rotation_matrix_from_quat_wxyz(state.base_quat_world)
         self.feet_world0 = state.base_pos_world + state.foot_pos_base.reshape(4, 3) @ rot.T
         self.base_pos_world0 = np.array(state.base_pos_world, dtype=float)
-        self.yaw0_rad = math.atan2(rot[1, 0], rot[0, 0])
+        self.yaw0_rad = yaw_of(rot)
         self._q_guess = np.array(state.q, dtype=float)
         q_pin = self.robot.pin_configuration(np.zeros(3), np.array([1.0, 0, 0, 0]),
                                              self.robot.q_stand)
@@ -213,7 +214,7 @@ class StandPlanner:
             pos = pos + shift * offset
             vel = vel + shift_rate * offset
 
-        quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        quat = quat_from_yaw(yaw)
         rot = rotation_matrix_from_quat_wxyz(quat)
         twist = np.concatenate([rot.T @ vel, rot.T @ np.array([0.0, 0.0, yaw_rate])])
 

@@ -30,13 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
 from vaeloco.shared.drive_signal import DriveSignal
-from vaeloco.shared.features import (
-    FEATURE_SLICES,
-    FeatureBuffer,
-    quat_from_roll_pitch_yaw,
-    roll_pitch_yaw,
-)
+from vaeloco.shared.features import FEATURE_SLICES, FeatureBuffer
+from vaeloco.shared.geometry import feet_world, quat_from_roll_pitch_yaw, roll_pitch_yaw
 from vaeloco.shared.latent_phase import LatentPhase
 from vaeloco.shared.messages import (
     LATENT_RECIPES,
@@ -46,11 +43,10 @@ from vaeloco.shared.messages import (
     RobotState,
 )
 from vaeloco.shared.model_paths import DEFAULT_MODEL
-from vaeloco.shared.robots import Robot, feet_world
+from vaeloco.shared.robots import Robot
 from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
-RATE_HZ = 400.0  # f_c (§III-B)
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 
 
@@ -96,10 +92,10 @@ class VaePlanner:
         cfg = self.model.config
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
-        self.drive = DriveSignal(RATE_HZ, self.latent.drive_calibration())
+        self.drive = DriveSignal(CONTROL_RATE_HZ, self.latent.drive_calibration())
         self.phase = (LatentPhase.from_latent(self.latent) if config.recipe == "quadrature"
                       else None)
-        self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, RATE_HZ)
+        self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, CONTROL_RATE_HZ)
         self.stand = StandPlanner(StandPlannerConfig(), robot)
         self._seq = 0
         self._observed_k = -1  # tick of the newest observed state
@@ -172,7 +168,7 @@ class VaePlanner:
     def _plan_from_rows(self, state: RobotState, rows: np.ndarray, contacts: np.ndarray,
                         gait: GaitParams) -> Plan:
         horizon = rows.shape[0]
-        dt = 1.0 / RATE_HZ
+        dt = TICK_S
         fit = self._horizon_fit(horizon)
         rows = fit.smooth(rows)
         q = rows[:, FEATURE_SLICES["q"]]
@@ -205,7 +201,7 @@ class VaePlanner:
 
     def _horizon_fit(self, horizon: int) -> HorizonFit:
         if self._fit is None or self._fit.rows != horizon:
-            self._fit = HorizonFit(horizon, self.config.horizon_fit_degree, 1.0 / RATE_HZ)
+            self._fit = HorizonFit(horizon, self.config.horizon_fit_degree, TICK_S)
         return self._fit
 
 

@@ -13,9 +13,8 @@ import numpy as np
 from vaeloco.services.sim.drives import DriveConfig, DriveMode, DriveSupervisor
 from vaeloco.services.sim.mujoco_robot import MujocoRobot
 from vaeloco.services.sim.robot_interface import RobotBackend
+from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.messages import JointCommand, Push, Reset, RobotState
-
-CONTROL_RATE_HZ = 400.0  # f_c, paper §III-B / DESIGN §4
 
 
 @dataclass(frozen=True)

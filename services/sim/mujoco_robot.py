@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
 
 from vaeloco.services.sim.drives import DriveSetpoint, drive_torque
+from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.geometry import quat_from_yaw, rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import RobotState
 from vaeloco.shared.robots import (
     CanonicalState,
@@ -16,7 +19,6 @@ from vaeloco.shared.robots import (
     get_robot,
     mj_indices,
     mj_state_to_canonical,
-    rotation_matrix_from_quat_wxyz,
 )
 
 CONTACT_FORCE_THRESHOLD_N = 1.0  # a foot counts as in contact above this normal force
@@ -25,7 +27,7 @@ CONTACT_FORCE_THRESHOLD_N = 1.0  # a foot counts as in contact above this normal
 class MujocoRobot:
     """An ANYmal in MuJoCo, stepped one control tick at a time with the drive law every substep."""
 
-    def __init__(self, robot: str = "anymal_b", control_dt_s: float = 1 / 400,
+    def __init__(self, robot: str = "anymal_b", control_dt_s: float = TICK_S,
                  physics_dt_s: float = 0.0005, friction: float = 0.8, seed: int = 0,
                  init_joint_noise_rad: float = 0.0) -> None:
         self.robot = get_robot(robot)
@@ -58,7 +60,7 @@ class MujocoRobot:
         time_s = self.time_s if hasattr(self, "data") else 0.0
         mujoco.mj_resetData(self.model, self.data)
         self._time_offset_s = time_s
-        quat_wxyz = np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
+        quat_wxyz = quat_from_yaw(yaw_rad)
         noise = self._rng.normal(0.0, self._init_joint_noise_rad, 12)
         state = CanonicalState(
             base_pos_world=np.array([x_m, y_m, stand.base_pos_world[2]]),
@@ -105,40 +107,36 @@ class MujocoRobot:
             contact=(forces[:, 2] > CONTACT_FORCE_THRESHOLD_N).astype(float))
 
     # ------------------------------------------------------------------------------ sensing
+    def _ground_contacts(self) -> Iterator[tuple[int, int]]:
+        """(contact index, the robot geom touching the ground) of every ground contact."""
+        data, ground = self.data, self.idx.ground_geom_id
+        for i in range(data.ncon):
+            g1, g2 = data.contact[i].geom1, data.contact[i].geom2
+            if ground in (g1, g2):
+                yield i, (g2 if g1 == ground else g1)
+
     def foot_forces_world(self) -> np.ndarray:
         """Ground reaction force on each foot (4, 3), N, world frame, summed over its contacts."""
         model, data, idx = self.model, self.data, self.idx
         forces = np.zeros((4, 3))
         wrench = np.zeros(6)
-        ground = idx.ground_geom_id
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            g1, g2 = contact.geom1, contact.geom2
-            if ground not in (g1, g2):
-                continue
-            other = g2 if g1 == ground else g1
+        for i, other in self._ground_contacts():
             legs = np.flatnonzero(idx.foot_geom_ids == other)
             if legs.size == 0:
                 continue
+            contact = data.contact[i]
             mujoco.mj_contactForce(model, data, i, wrench)
             # Contact frame rows are the axes; the force acts on geom2 along +normal.
             force_world = contact.frame.reshape(3, 3).T @ wrench[:3]
-            forces[legs[0]] += force_world if other == g2 else -force_world
+            forces[legs[0]] += force_world if other == contact.geom2 else -force_world
         return forces
 
     def non_foot_ground_contacts(self) -> list[str]:
         """Names of robot bodies other than the feet touching the ground (a fall, if not empty)."""
-        model, data, idx = self.model, self.data, self.idx
-        names = []
-        for i in range(data.ncon):
-            g1, g2 = data.contact[i].geom1, data.contact[i].geom2
-            if idx.ground_geom_id not in (g1, g2):
-                continue
-            other = g2 if g1 == idx.ground_geom_id else g1
-            if other not in idx.foot_geom_ids:
-                names.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY,
-                                               model.geom_bodyid[other]) or str(other))
-        return names
+        model = self.model
+        return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[other])
+                or str(other)
+                for _, other in self._ground_contacts() if other not in self.idx.foot_geom_ids]
 
     def linear_momentum_world(self) -> np.ndarray:
         """Total linear momentum of the robot (3,), kg·m/s, world frame."""

@@ -1,8 +1,9 @@
 """The robot interface: everything the sim service needs from a robot, simulated or real.
 
-The MuJoCo backend implements it; a driver for a real ANYmal would implement the same four calls
-(measure, step with drive set-points, reset, and — for a simulator only — push) and nothing else in
-the system would change, because every other service sees only RobotState and JointCommand.
+The MuJoCo backend implements it; a driver for a real ANYmal would implement the same calls
+(measure, step with drive set-points, reset, the non-foot ground contacts, and — for a
+simulator only — push) and nothing else in the system would change, because every other
+service sees only RobotState and JointCommand.
 """
 
 from __future__ import annotations
@@ -40,4 +41,9 @@ class RobotBackend(Protocol):
 
     def reset(self, x_m: float, y_m: float, yaw_rad: float) -> None:
         """Put the robot in its nominal stance at (x, y) with a yaw, at rest."""
+        ...
+
+    def non_foot_ground_contacts(self) -> list[str]:
+        """Names of the robot's bodies other than its feet touching the ground (a fall, if
+        any; a real robot's driver reports its own fall detection here)."""
         ...

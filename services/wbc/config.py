@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-CONTROL_RATE_HZ = 400.0  # f_c (paper §III-B, DESIGN §4)
+from vaeloco.shared.clock import CONTROL_RATE_HZ
+
 FORMULATIONS: tuple[str, ...] = ("weighted", "hierarchy")
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-NUM_LEGS = 4
+from vaeloco.shared.robots import NUM_LEGS
 
 
 class TouchdownGate:

@@ -17,7 +17,7 @@ import numpy as np
 from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.contact_gate import TouchdownGate
 from vaeloco.services.wbc.hold import hold_plan
-from vaeloco.services.wbc.model import NUM_LEGS, PlanKinematics, WholeBodyModel
+from vaeloco.services.wbc.model import PlanKinematics, WholeBodyModel
 from vaeloco.services.wbc.qp import NJ, QpResult, TaskTargets, WholeBodyQp
 from vaeloco.services.wbc.reference import TickReference, sample_plan
 from vaeloco.services.wbc.safety import FailureSupervisor, WbcStatus, plan_is_fresh
@@ -27,7 +27,7 @@ from vaeloco.services.wbc.tasks import (
     swing_foot_acceleration_des,
 )
 from vaeloco.shared.messages import JointCommand, Plan, RobotState
-from vaeloco.shared.robots import GRAVITY_WORLD_MPS2, get_robot
+from vaeloco.shared.robots import GRAVITY_WORLD_MPS2, NUM_LEGS, get_robot
 
 
 @dataclass(frozen=True)

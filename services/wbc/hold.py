@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import Plan, RobotState
-from vaeloco.shared.robots import rotation_matrix_from_quat_wxyz
 
 
 def hold_plan(state: RobotState) -> Plan:

@@ -12,17 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vaeloco.shared.robots import Robot
+from vaeloco.shared.robots import NUM_LEGS, Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 NV = 18  # 6 base + 12 joints
-NUM_LEGS = 4
-
-
-def rotation_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
-    """R_world_base (3, 3) of a quaternion w x y z (normalised first); 3x faster than numpy."""
-    w, x, y, z = quat_wxyz
-    return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

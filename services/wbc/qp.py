@@ -36,7 +36,8 @@ import numpy as np
 import proxsuite
 
 from vaeloco.services.wbc.config import WbcConfig
-from vaeloco.services.wbc.model import NUM_LEGS, NV, WholeBodyModel
+from vaeloco.services.wbc.model import NV, WholeBodyModel
+from vaeloco.shared.robots import NUM_LEGS
 
 NJ = 12  # actuated joints
 InitialGuess = proxsuite.proxqp.InitialGuess

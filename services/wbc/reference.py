@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vaeloco.services.wbc.model import PlanKinematics, rotation_from_quat_wxyz
+from vaeloco.services.wbc.model import PlanKinematics
+from vaeloco.shared.geometry import rotation_matrix_from_one_quat_wxyz
 from vaeloco.shared.messages import Plan
 
 NEVER = 1 << 30  # "no lift-off within the horizon"
@@ -51,7 +52,7 @@ def _rate(values: np.ndarray, a: int, b: int, rate_hz: float) -> np.ndarray:
 
 
 def _world_twist(plan: Plan, row: int) -> tuple[np.ndarray, np.ndarray]:
-    rot = rotation_from_quat_wxyz(plan.base_quat_world[row])
+    rot = rotation_matrix_from_one_quat_wxyz(plan.base_quat_world[row])
     twist = plan.base_twist_base[row]
     return rot @ twist[0:3], rot @ twist[3:6]
 
@@ -62,7 +63,7 @@ def sample_plan(plan: Plan, k: int, rate_hz: float,
     horizon = plan.base_pos_world.shape[0]
     row = min(max(k - plan.k, 0), horizon - 1)
     a, b = _difference_rows(horizon, row)
-    rot = rotation_from_quat_wxyz(plan.base_quat_world[row])
+    rot = rotation_matrix_from_one_quat_wxyz(plan.base_quat_world[row])
     lin_vel, ang_vel = _world_twist(plan, row)
     if a == b:
         lin_acc = np.zeros(3)

@@ -13,9 +13,10 @@ import zenoh
 
 from tests.helpers import Processes, client_session, loopback_system, wait_alive
 from vaeloco.services.planner.stand import STAND_SAG_M
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, Plan, RobotState, Stats, decode
-from vaeloco.shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 
 DEG = np.pi / 180
 
@@ -177,7 +178,7 @@ def test_killing_the_planner_leaves_the_robot_standing():
     assert any("holding the stance" in e.reason for e in stream.errors)
 
 
-def test_killing_the_wbc_sends_the_sim_to_damping_and_it_says_so():
+def test_killing_the_wbc_makes_the_sim_hold_the_robot_up_and_it_says_so():
     robot = "anymal_b"
     with loopback_system() as procs:
         loop = start_loop(procs, robot, duration_s=None)
@@ -185,12 +186,15 @@ def test_killing_the_wbc_sends_the_sim_to_damping_and_it_says_so():
         time.sleep(3.0)
         with stream.lock:
             modes_before = {s.mode for s in stream.stats}
+            killed_at_k = max(stream.states)
         loop.wbc.send_signal(signal.SIGKILL)
         time.sleep(2.5)
         loop.close()
     assert "command" in modes_before
-    assert stream.stats[-1].mode == "damping"
-    assert any("damping" in e.reason and e.service == "sim" for e in stream.errors)
+    assert stream.stats[-1].mode == "hold"
+    assert any("hold" in e.reason and e.service == "sim" for e in stream.errors)
+    heights = np.array([s.base_pos_world[2] for k, s in stream.states.items() if k > killed_at_k])
+    assert heights.size > 400 and heights.min() > 0.4  # the drives hold it standing
 
 
 def test_stale_state_makes_the_wbc_command_damping_and_say_so():

@@ -21,10 +21,9 @@ from vaeloco.shared.features import (
     FeatureStats,
     encoder_windows,
     episode_features,
-    quat_from_roll_pitch_yaw,
-    roll_pitch_yaw,
     torque_limit_nm,
 )
+from vaeloco.shared.geometry import quat_from_roll_pitch_yaw, roll_pitch_yaw
 from vaeloco.shared.messages import RobotState
 
 RATE_HZ = 400.0

@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.robots import (
     CANONICAL_JOINT_NAMES,
     FOOT_CENTER_NAMES,
@@ -29,7 +30,6 @@ from vaeloco.shared.robots import (
     get_robot,
     mj_indices,
     mj_state_to_canonical,
-    rotation_matrix_from_quat_wxyz,
 )
 
 KNOWN_MASS_KG = {"anymal_b": 30.48, "anymal_c": 52.13}
@@ -446,7 +446,7 @@ def test_base_and_foot_velocities_agree(name: str, state: CanonicalState) -> Non
 
 
 def test_rotations_and_feet_in_world_for_a_batch_equal_those_one_at_a_time():
-    from vaeloco.shared.robots import feet_world
+    from vaeloco.shared.geometry import feet_world
 
     rng = np.random.default_rng(3)
     quats = rng.normal(size=(7, 4)) * rng.uniform(0.5, 2.0, size=(7, 1))  # not normalised

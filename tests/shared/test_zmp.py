@@ -7,10 +7,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vaeloco.services.planner.expert_loop import ExpertLoop
+from vaeloco.loops import expert_loop
 from vaeloco.shared import zmp
 from vaeloco.shared.episodes import EpisodeRecorder
-from vaeloco.shared.robots import feet_world, get_robot
+from vaeloco.shared.geometry import feet_world
+from vaeloco.shared.robots import get_robot
 
 
 def test_centroidal_zmp_of_static_accelerating_and_rotating_bodies():
@@ -81,11 +82,12 @@ def test_zmp_of_a_whole_body_trajectory_accelerating_in_a_straight_line():
 def test_centroidal_zmp_of_a_simulated_walk_is_its_centre_of_pressure():
     """Physics: with the feet the only contacts, the ZMP from the measured motion (centroidal
     dynamics, pinocchio) equals the CoP of the measured contact forces."""
-    loop = ExpertLoop("anymal_b", seed=3)
+    loop = expert_loop("anymal_b", seed=3)
     gait = loop.planner.config.gait(0.3, 0.1, 0.2)
     recorder = EpisodeRecorder()
     for _ in range(800):
-        state, plan, _ = loop.step(gait)
+        tick = loop.step(gait)
+        state, plan = tick.state, tick.plan
         recorder.add(state, planned_contact=plan.contact[0])
     ep = recorder.episode()
     robot = get_robot("anymal_b")

@@ -10,7 +10,8 @@ import shutil
 import pytest
 
 from vaeloco.calibrate import calibrate
-from vaeloco.services.monitor.core import DEFAULT_MODEL, MonitorConfig, MonitorCore, threshold_for
+from vaeloco.services.monitor.core import MonitorConfig, MonitorCore, threshold_for
+from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +45,7 @@ def test_calibration_writes_one_threshold_per_walking_mode_and_the_monitor_uses_
 def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_twist(tmp_path):
     """A calibration walking in place and one with twist commands at the same swing are two
     modes; the monitor takes the moving one only while a twist is commanded."""
-    from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
+    from vaeloco.loops import WalkConfig, walk_loop
     from vaeloco.shared.messages import GaitParams
 
     model_copy = tmp_path / "model.pt"
@@ -62,7 +63,7 @@ def test_in_place_and_moving_modes_are_kept_apart_and_chosen_by_the_commanded_tw
     assert threshold_for(core.threshold_modes, 0.4, moving=False) == in_place["threshold"]
     assert threshold_for(core.threshold_modes, 0.4, moving=True) == moving["threshold"]
     # The core switches with the operator's gait, measured on a real state stream.
-    loop = WalkLoop(WalkConfig(planner="expert", model_path=model_copy))
+    loop = walk_loop(WalkConfig(planner="expert", model_path=model_copy))
     state = loop.state
     core.step(state, GaitParams(swing_s=0.4, amplitude=1.0))
     assert core.threshold == in_place["threshold"]

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 import torch
 
+from vaeloco.closed_loop import ClosedLoop
+from vaeloco.loops import WalkConfig, walk_loop
 from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
-from vaeloco.services.monitor.walk import WalkConfig, WalkLoop
 from vaeloco.shared.features import STATE_FIELDS, encoder_windows, episode_features
 from vaeloco.shared.messages import GaitParams, RobotState
 from vaeloco.shared.robots import ROBOT_SPECS
@@ -26,8 +27,8 @@ NEVER = 1e12
 
 
 @pytest.fixture(scope="module")
-def walk() -> tuple[list[RobotState], list[GaitParams], WalkLoop]:
-    loop = WalkLoop(WalkConfig(planner="expert",
+def walk() -> tuple[list[RobotState], list[GaitParams], ClosedLoop]:
+    loop = walk_loop(WalkConfig(planner="expert",
                                monitor=MonitorConfig(threshold=NEVER, respond=False)))
     loop.set_twist(0.3, 0.0, 0.0)
     states, gaits = [], []
@@ -43,7 +44,7 @@ def replay(states, gaits, core: MonitorCore, gait: GaitParams | None = None) -> 
     return [core.step(s, gait or g) for s, g in zip(states, gaits, strict=True)]
 
 
-def core_like(loop: WalkLoop, **changes) -> MonitorCore:
+def core_like(loop: ClosedLoop, **changes) -> MonitorCore:
     config = dataclasses.replace(loop.monitor.config, **changes)
     return MonitorCore(config, "anymal_b", model=loop.monitor.model)
 

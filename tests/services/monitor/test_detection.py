@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 from vaeloco.calibrate import nominal_walk
+from vaeloco.loops import WalkConfig, walk_loop
 from vaeloco.services.monitor.core import (
     DEFAULT_MODEL,
     MonitorConfig,
     load_calibration,
     threshold_for,
 )
-from vaeloco.services.monitor.walk import RATE_HZ, WalkConfig, WalkLoop
+from vaeloco.shared.clock import CONTROL_RATE_HZ
 
 MODEL = DEFAULT_MODEL
 PUSH_N = 250.0  # lateral, 0.1 s: the bench's smallest push detected within 50 ms in every phase
@@ -44,10 +45,10 @@ def test_calibration_is_for_the_shipped_model_and_above_nominal(calibration):
 
 
 def test_no_event_in_nominal_walking_with_other_seed(calibration):
-    loop = WalkLoop(WalkConfig(planner="vae", seed=3, model_path=MODEL))
+    loop = walk_loop(WalkConfig(planner="vae", seed=3, model_path=MODEL))
     walk = nominal_walk(loop, seconds=12.0, seed=3, commands="none")
     assert walk["fell"] is None
-    assert walk["elbo"].size > 0.9 * (12.0 - 1.4) * RATE_HZ / 2
+    assert walk["elbo"].size > 0.9 * (12.0 - 1.4) * CONTROL_RATE_HZ / 2
     assert loop.monitor.threshold_source.startswith("monitor.json")
     assert walk["elbo"].max() < loop.monitor.threshold
     assert walk["events"] == [] and loop.overrides == 0
@@ -55,13 +56,13 @@ def test_no_event_in_nominal_walking_with_other_seed(calibration):
 
 def test_a_push_is_detected_within_50_ms_and_the_operator_halves_the_swing_for_1_5_s(
         calibration):
-    loop = WalkLoop(WalkConfig(planner="vae", seed=1, model_path=MODEL,
+    loop = walk_loop(WalkConfig(planner="vae", seed=1, model_path=MODEL,
                                 monitor=MonitorConfig(respond=True)))
     nominal_swing_s = loop.gait0.swing_s
     threshold = threshold_for(loop.monitor.threshold_modes, nominal_swing_s)
     elbo_before, elbo_after, swing, events = [], [], [], []
     onset_k = None
-    for i in range(PUSH_AT_TICK + round(2.5 * RATE_HZ)):
+    for i in range(PUSH_AT_TICK + round(2.5 * CONTROL_RATE_HZ)):
         if i == PUSH_AT_TICK:
             onset_k = loop.state.k
             loop.push(np.array([0.0, PUSH_N, 0.0]), 0.1)
@@ -77,14 +78,14 @@ def test_a_push_is_detected_within_50_ms_and_the_operator_halves_the_swing_for_1
     assert max(elbo_before) < threshold < max(elbo_after)
     starts = [e for e in events if e.kind == "start"]
     assert starts and all(e.k >= onset_k for e in starts)
-    latency_s = (starts[0].k - onset_k) / RATE_HZ
+    latency_s = (starts[0].k - onset_k) / CONTROL_RATE_HZ
     assert latency_s <= 0.050, f"detected {1e3 * latency_s:.1f} ms after the push started"
     assert loop.overrides == 1
     # The operator merged the override: swing halved within 0.15 s (its rate limit), held, and
     # back to nominal after the 1.5 s expiry.
     k0 = starts[0].k
     swings = dict(swing)
-    assert swings[k0 + round(0.15 * RATE_HZ)] == pytest.approx(0.5 * nominal_swing_s)
-    assert swings[k0 + round(1.45 * RATE_HZ)] == pytest.approx(0.5 * nominal_swing_s)
-    assert swings[k0 + round(1.8 * RATE_HZ)] == pytest.approx(nominal_swing_s)
+    assert swings[k0 + round(0.15 * CONTROL_RATE_HZ)] == pytest.approx(0.5 * nominal_swing_s)
+    assert swings[k0 + round(1.45 * CONTROL_RATE_HZ)] == pytest.approx(0.5 * nominal_swing_s)
+    assert swings[k0 + round(1.8 * CONTROL_RATE_HZ)] == pytest.approx(nominal_swing_s)
     assert not loop.operator.override_active(loop.t_s)

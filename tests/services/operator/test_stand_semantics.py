@@ -4,11 +4,11 @@ robot's trajectory is that of a run without it (measured from the sim, lockstep)
 import numpy as np
 import pytest
 
-from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco.loops import vae_loop
 
 
 def stand(seconds: float, twist_at_tick: int | None) -> np.ndarray:
-    loop = VaeLoop("anymal_b")
+    loop = vae_loop("anymal_b")
     positions = []
     for k in range(round(seconds * 400)):
         if k == twist_at_tick:

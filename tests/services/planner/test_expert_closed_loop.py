@@ -13,12 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from vaeloco import gait_metrics
+from vaeloco.closed_loop import MIN_BASE_HEIGHT_M
 from vaeloco.dataset import sample_command
-from vaeloco.services.planner import expert_metrics
+from vaeloco.loops import expert_loop
 from vaeloco.services.planner.expert import ExpertPlannerConfig
-from vaeloco.services.planner.expert_loop import MIN_BASE_HEIGHT_M, ExpertLoop
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
-from vaeloco.shared.robots import feet_world, get_robot
+from vaeloco.shared.geometry import feet_world
+from vaeloco.shared.robots import get_robot
 
 DT = 1 / 400
 # The 120 s lockstep walk (~100 s on a free core) runs in the first test that uses it: room for a
@@ -47,7 +49,7 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
     """Walk for ``seconds``: a fixed ``command`` or one resampled every 5 s; ``pushes`` are
     (time [s], lateral force [N] along the base's y axis) applied for 0.1 s."""
     config = ExpertPlannerConfig(swing_s=swing_s, stance_s=stance_s)
-    loop = ExpertLoop(robot, seed=seed, planner_config=config)
+    loop = expert_loop(robot, seed=seed, planner_config=config)
     rng = np.random.default_rng(seed)
     recorder = EpisodeRecorder()
     twist = np.zeros(3)
@@ -61,7 +63,7 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
             yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
             lateral = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
             loop.push(push_ticks[k] * lateral, 0.1)
-        state, _, _ = loop.step(config.gait(*twist))
+        state = loop.step(config.gait(*twist)).state
         recorder.add(state, command_twist=twist)
         fell = loop.fall_reason()
         if fell is not None:
@@ -109,7 +111,7 @@ def test_walks_without_falling(name, request):
 def test_tracks_the_commanded_twist(name, request):
     r: Run = request.getfixturevalue(name)
     ep = r.episode
-    lin, ang = expert_metrics.twist_tracking_errors(ep["t"], ep["base_twist_base"],
+    lin, ang = gait_metrics.twist_tracking_errors(ep["t"], ep["base_twist_base"],
                                                     ep["command_twist"], settle_s=1.0)
     commands = np.unique(ep["command_twist"], axis=0)
     print(f"{name}: commands {np.round(commands, 2).tolist()}\n  linear error per window "
@@ -124,8 +126,8 @@ def test_tracks_the_commanded_twist(name, request):
 def test_swing_and_full_stance_last_as_commanded(name, request):
     r: Run = request.getfixturevalue(name)
     contact = r.episode["contact"]
-    swings = expert_metrics.swing_durations_s(contact, DT)
-    stances = expert_metrics.full_stance_durations_s(contact, DT)
+    swings = gait_metrics.swing_durations_s(contact, DT)
+    stances = gait_metrics.full_stance_durations_s(contact, DT)
     print(f"{name}: swing median {np.median(swings):.4f} s (n {swings.size}), full stance "
           f"median {np.median(stances):.4f} s (n {stances.size})")
     assert swings.size >= 0.9 * 2 * REQUESTED_S[name] / (r.config.swing_s + r.config.stance_s)
@@ -137,7 +139,7 @@ def test_swing_and_full_stance_last_as_commanded(name, request):
 @pytest.mark.parametrize("name", RUNS)
 def test_feet_rise_to_the_step_height(name, request):
     r: Run = request.getfixturevalue(name)
-    apex = expert_metrics.apex_clearances_m(r.feet_z, r.episode["contact"],
+    apex = gait_metrics.apex_clearances_m(r.feet_z, r.episode["contact"],
                                             get_robot(r.robot).foot_radius_m, DT)
     print(f"{name}: apex clearance median {np.median(apex):.4f} m, min {apex.min():.4f}, "
           f"max {apex.max():.4f} (n {apex.size})")

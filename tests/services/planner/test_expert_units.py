@@ -18,8 +18,9 @@ from vaeloco.services.planner.footholds import (
 )
 from vaeloco.services.planner.leg_ik import LegKinematics
 from vaeloco.services.planner.swing import swing_foot
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import Plan, RobotState, decode, encode
-from vaeloco.shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 from vaeloco.shared.zmp import signed_distance_to_line
 
 DT = 1 / 400
@@ -272,7 +273,7 @@ def test_base_motion_is_solved_on_new_segments_and_disturbances_and_evaluated_be
 
 # ------------------------------------------------------------------------------ measurements
 def test_gait_measurements_from_contact_flags_and_foot_heights():
-    from vaeloco.services.planner import expert_metrics as em
+    from vaeloco import gait_metrics as em
 
     # LF + RH swing 200 ticks, full stance 30, RF + LH swing 200, full stance 30, ... (400 Hz)
     pattern = ([[0, 1, 1, 0]] * 200 + [[1, 1, 1, 1]] * 30 + [[1, 0, 0, 1]] * 200

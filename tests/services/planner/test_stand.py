@@ -9,8 +9,9 @@ import pinocchio as pin
 import pytest
 
 from vaeloco.services.planner.stand import STAND_SAG_M, StandPlanner, StandPlannerConfig, smoothstep
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import GaitParams, Plan, RobotState, decode, encode
-from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DT = 1 / 400

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from vaeloco.services.planner import expert_metrics
-from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco import gait_metrics
+from vaeloco.closed_loop import ClosedLoop
+from vaeloco.loops import vae_loop
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
 
 DT_S = 1 / 400
@@ -52,7 +53,7 @@ class Run:
 
 @pytest.fixture(scope="module")
 def walk() -> Run:
-    loop = VaeLoop("anymal_b")
+    loop = vae_loop("anymal_b")
     amplitude = loop.planner.latent.drive_amplitude
     requests = {
         DATA_S[0]: dict(swing_s=0.5, stance_s=0.075, amplitude=amplitude),
@@ -70,7 +71,7 @@ def walk() -> Run:
     for k in range(round(END_S / DT_S)):
         if k in ticks:
             loop.request(**ticks[k])
-        state, _, _ = loop.step()
+        state = loop.step().state
         gait = loop.operator.gait
         recorder.add(state, command_twist=np.array([gait.vx, gait.vy, gait.wz]),
                      swing_cmd_s=np.array(gait.swing_s))
@@ -119,7 +120,7 @@ def swing_medians_s(walk: Run) -> dict[float, float]:
     contact = walk.episode["contact"]
     medians = {}
     for swing_s, spans in SWING_SPANS.items():
-        swings = np.concatenate([expert_metrics.swing_durations_s(
+        swings = np.concatenate([gait_metrics.swing_durations_s(
             contact[walk.window(span)], DT_S) for span in spans])
         assert swings.size >= 8, (swing_s, swings)
         medians[swing_s] = float(np.median(swings))
@@ -145,8 +146,8 @@ def test_stance_goes_down_to_its_minimum(walk: Run) -> None:
     """Full support at the fastest cadence with stance 0.075 s, then with stance 0: shorter,
     and reported against the dataset's 0.075 s (paper: 19.4 ms mean at its minimum, §V-E)."""
     contact = walk.episode["contact"]
-    with_stance = expert_metrics.full_stance_durations_s(contact[walk.window(FAST_S)], DT_S)
-    minimum = expert_metrics.full_stance_durations_s(contact[walk.window(NO_STANCE_S)], DT_S)
+    with_stance = gait_metrics.full_stance_durations_s(contact[walk.window(FAST_S)], DT_S)
+    minimum = gait_metrics.full_stance_durations_s(contact[walk.window(NO_STANCE_S)], DT_S)
     print(f"full support at swing 0.125 s: stance 0.075 -> mean {with_stance.mean():.4f} s, "
           f"stance 0 -> mean {minimum.mean():.4f} s (p10-p90 {np.percentile(minimum, 10):.4f}-"
           f"{np.percentile(minimum, 90):.4f}, n {minimum.size})")
@@ -163,12 +164,12 @@ def test_amplitude_zero_comes_to_stand_and_walks_again(walk: Run) -> None:
           f"{ep['base_pos_world'][stand, 2].min():.3f}-{ep['base_pos_world'][stand, 2].max():.3f}")
     assert all_down > 0.95
     assert np.ptp(ep["base_pos_world"][stand, 2]) < 0.03
-    assert expert_metrics.swing_durations_s(ep["contact"][walk.window(AGAIN_S)], DT_S).size >= 8
+    assert gait_metrics.swing_durations_s(ep["contact"][walk.window(AGAIN_S)], DT_S).size >= 8
 
 
-def _walk_until(loop: VaeLoop, seconds: float, recorder: EpisodeRecorder) -> None:
+def _walk_until(loop: ClosedLoop, seconds: float, recorder: EpisodeRecorder) -> None:
     while loop.state.t < seconds - 1e-9:
-        state, _, _ = loop.step()
+        state = loop.step().state
         recorder.add(state)
         assert loop.fall_reason() is None, loop.fall_reason()
 
@@ -177,8 +178,8 @@ def test_a_shorter_swing_commanded_mid_swing_shortens_that_swing() -> None:
     """The paper's within-one-footstep cadence change (§V-E, 4 -> 8 steps per second): two runs,
     identical up to the middle of an LF swing at 0.25 s; in one the swing is commanded to
     0.125 s there. The swing in progress ends earlier than in the unchanged run."""
-    def trotting_loop() -> VaeLoop:
-        loop = VaeLoop("anymal_b")
+    def trotting_loop() -> ClosedLoop:
+        loop = vae_loop("anymal_b")
         loop.request(swing_s=MID_SWING_FROM_S, stance_s=0.075,
                      amplitude=loop.planner.latent.drive_amplitude)
         return loop
@@ -187,7 +188,7 @@ def test_a_shorter_swing_commanded_mid_swing_shortens_that_swing() -> None:
     baseline = EpisodeRecorder()
     _walk_until(baseline_loop, 6.0, baseline)
     ep = baseline.episode()
-    swings = [(a, b) for leg, a, b in expert_metrics.swing_runs(ep["contact"])
+    swings = [(a, b) for leg, a, b in gait_metrics.swing_runs(ep["contact"])
               if leg == 0 and ep["t"][a] > 4.0 and (b - a) * DT_S > 0.15]
     start, end = swings[0]
     change_t = ep["t"][start] + 0.1  # well inside the swing (~0.25 s long)

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco.closed_loop import ClosedLoop
+from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.latent_phase import LatentPhase
 from vaeloco.shared.messages import PlannerLatent, decode, encode
@@ -15,9 +16,9 @@ from vaeloco.shared.messages import PlannerLatent, decode, encode
 WALK_S = 3.0
 
 
-def overwritten_dims(recipe: str) -> tuple[set[int], VaeLoop, list[PlannerLatent]]:
+def overwritten_dims(recipe: str) -> tuple[set[int], ClosedLoop, list[PlannerLatent]]:
     """The dims in which the decoded latent differed from the encoder's output, over a walk."""
-    loop = VaeLoop("anymal_b", planner_config=VaePlannerConfig(recipe=recipe))
+    loop = vae_loop("anymal_b", planner_config=VaePlannerConfig(recipe=recipe))
     loop.request(amplitude=loop.planner.latent.drive_amplitude, swing_s=0.3)
     changed: set[int] = set()
     messages = []

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vaeloco.services.planner import expert_metrics
-from vaeloco.services.planner.vae_loop import VaeLoop
+from vaeloco import gait_metrics
+from vaeloco.loops import vae_loop
 
 DT_S = 1 / 400
 WALK_S = 60.0
@@ -20,18 +20,18 @@ SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
 
 @pytest.mark.parametrize("swing_s", [0.25, 0.15])
 def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float) -> None:
-    loop = VaeLoop("anymal_c")
+    loop = vae_loop("anymal_c")
     assert "anymal_b" in str(loop.planner.config.model_path)
     loop.request(swing_s=swing_s, stance_s=0.075, amplitude=loop.planner.latent.drive_amplitude)
     contact, height = [], []
     while loop.state.t < WALK_S - 1e-9:
-        state, _, _ = loop.step()
+        state = loop.step().state
         contact.append(state.contact)
         height.append(state.base_pos_world[2])
         fell = loop.fall_reason()
         assert fell is None, f"{fell} at t = {loop.state.t:.2f} s"
     contact = np.array(contact)[round(SETTLE_S / DT_S):]
-    swings = expert_metrics.swing_durations_s(contact, DT_S)
+    swings = gait_metrics.swing_durations_s(contact, DT_S)
     pair_a = (contact[:, 0] > 0.5) == (contact[:, 3] > 0.5)
     print(f"ANYmal C, B model, swing {swing_s} s: measured median {np.median(swings):.4f} s "
           f"(n {swings.size}), base height {min(height):.3f}-{max(height):.3f} m, "

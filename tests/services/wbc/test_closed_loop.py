@@ -1,4 +1,5 @@
-"""Closed loop in one process, lockstep: SimCore + StandPlanner + WbcCore, both robots.
+"""Closed loop in one process, lockstep: SimCore + StandPlanner + WbcCore, both robots
+(:func:`vaeloco.loops.stand_loop`).
 
 Errors are measured from the sim's RobotState against the plan's reference of the same tick.
 """
@@ -6,20 +7,81 @@ Errors are measured from the sim's RobotState against the plan's reference of th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from tests.services.wbc.closed_loop import TICKS_PER_S, run_stand
+from vaeloco.loops import stand_loop
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.core import WbcCore
 from vaeloco.services.wbc.safety import WbcStatus
-from vaeloco.shared.messages import Plan
+from vaeloco.shared.clock import TICK_S, ticks_in
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz, yaw_of
+from vaeloco.shared.messages import GaitParams, Plan, RobotState
 from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot
 
 DEG = math.pi / 180.0
+
+
+@dataclass
+class Trace:
+    """What was measured (sim RobotState) against what was planned (row 0 of each tick's plan)."""
+
+    t_s: list[float] = field(default_factory=list)
+    base_pos_world: list[np.ndarray] = field(default_factory=list)
+    base_pos_ref_world: list[np.ndarray] = field(default_factory=list)
+    rot_error_rad: list[float] = field(default_factory=list)  # |log3(R_ref^T R)|
+    yaw_rad: list[float] = field(default_factory=list)
+    feet_world: list[np.ndarray] = field(default_factory=list)  # (4, 3) measured
+    contact: list[np.ndarray] = field(default_factory=list)
+    status: list[str] = field(default_factory=list)
+    non_foot_contacts: int = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: np.array(getattr(self, name)) for name in (
+            "t_s", "base_pos_world", "base_pos_ref_world", "rot_error_rad", "yaw_rad",
+            "feet_world", "contact")}
+
+    def record(self, state: RobotState, plan: Plan, status: str) -> None:
+        rot = rotation_matrix_from_quat_wxyz(state.base_quat_world)
+        rot_ref = rotation_matrix_from_quat_wxyz(plan.base_quat_world[0])
+        self.t_s.append(state.t)
+        self.base_pos_world.append(np.array(state.base_pos_world))
+        self.base_pos_ref_world.append(np.array(plan.base_pos_world[0]))
+        self.rot_error_rad.append(float(np.linalg.norm(pin.log3(rot_ref.T @ rot))))
+        self.yaw_rad.append(yaw_of(rot))
+        self.feet_world.append(state.base_pos_world + state.foot_pos_base.reshape(4, 3) @ rot.T)
+        self.contact.append(np.array(state.contact))
+        self.status.append(status)
+
+
+class FilteredPlanner:
+    """A planner whose plans are changed on their way to the WBC."""
+
+    def __init__(self, planner: StandPlanner, plan_filter: Callable[[Plan], Plan]) -> None:
+        self.planner, self.plan_filter = planner, plan_filter
+
+    def plan(self, state: RobotState, gait: GaitParams | None = None) -> Plan:
+        return self.plan_filter(self.planner.plan(state, gait))
+
+
+def run_stand(robot: str, seconds: float, planner_config: StandPlannerConfig | None = None,
+              plan_filter: Callable[[Plan], Plan] | None = None) -> Trace:
+    """Run the stand planner + WBC on the sim for ``seconds``; the trace of every tick."""
+    loop = stand_loop(robot, planner_config)
+    if plan_filter is not None:
+        loop.planner = FilteredPlanner(loop.planner, plan_filter)
+    trace = Trace()
+    for _ in range(ticks_in(seconds)):
+        tick = loop.step()
+        trace.record(tick.state, tick.plan, str(tick.output.status))
+        trace.non_foot_contacts += bool(loop.sim.backend.non_foot_ground_contacts())
+    return trace
 
 
 def assert_finite(cmd) -> None:
@@ -119,7 +181,7 @@ def test_stale_plan_holds_the_stance_then_resumes(robot):
         out = wbc.step(state, plan, plan_received_t_s=state.t)
         sim.accept_command(out.command)
         state, _ = sim.step()
-    last_plan, received_t_s = plan, state.t - 1 / TICKS_PER_S
+    last_plan, received_t_s = plan, state.t - TICK_S
     statuses, errors, positions, yaws = [], [], [], []
     for _ in range(800):  # 2 s without a new plan
         out = wbc.step(state, last_plan, plan_received_t_s=received_t_s)
@@ -187,7 +249,7 @@ def _assert_reuse_then_damping(outs, wbc: WbcCore) -> int:
     n_reuse = statuses.index(WbcStatus.DAMPING)
     assert n_reuse >= 1 and all(s is WbcStatus.REUSE for s in statuses[:n_reuse])
     # Reused for at most failure_hold_s (50 ms = 20 ticks, +1 for the tick that starts it).
-    assert n_reuse <= round(wbc.config.failure_hold_s * TICKS_PER_S) + 1
+    assert n_reuse <= ticks_in(wbc.config.failure_hold_s) + 1
     assert all(s is WbcStatus.DAMPING for s in statuses[n_reuse:])
     assert all(o.error and "QP failed" in o.error for o in outs[:n_reuse + 1])
     assert "damping" in outs[n_reuse].error

@@ -21,8 +21,9 @@ from hypothesis.extra.numpy import arrays
 from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.core import WbcCore
 from vaeloco.services.wbc.safety import WbcStatus
+from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import Plan, RobotState
-from vaeloco.shared.robots import ROBOT_NAMES, get_robot, rotation_matrix_from_quat_wxyz
+from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 
 STANCE_SETS = [s for n in (2, 3, 4) for s in itertools.combinations(range(4), n)]
 DYNAMICS_TOL = 1e-6  # N, N*m
