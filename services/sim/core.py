@@ -78,10 +78,14 @@ class SimCore:
     def step(self) -> tuple[RobotState, list[str]]:
         """Advance one tick; returns the new state and what changed that a person should know."""
         events = []
-        setpoint, went_stale = self.drives.setpoint(self.backend.time_s)
-        if went_stale:
+        setpoint, entered = self.drives.setpoint(self.backend.time_s)
+        if entered is DriveMode.HOLD:
             events.append(f"commands stale for > {1e3 * self.config.drives.stale_after_s:.0f} ms "
-                          f"(last for tick {self._last_command_k}): drives in damping")
+                          f"(last for tick {self._last_command_k}): drives hold the pose for "
+                          f"{self.config.drives.hold_s:g} s")
+        elif entered is DriveMode.DAMPING:
+            events.append(f"no commands for {self.config.drives.hold_s:g} s after tick "
+                          f"{self._last_command_k}: drives in damping")
         self.backend.step(setpoint)
         self.k += 1
         self._seq += 1

@@ -39,31 +39,41 @@ def drive_torque(sp: DriveSetpoint, q: np.ndarray, qd: np.ndarray,
 class DriveMode(enum.Enum):
     FREEZE = "freeze"  # hold the nominal standing pose with PD (what a real robot boots into)
     COMMAND = "command"  # follow the controller's JointCommand
-    DAMPING = "damping"  # commands went stale: pure joint damping, no position holding
+    HOLD = "hold"  # commands stopped: hold the last commanded pose, easing into the stance
+    DAMPING = "damping"  # no commands for the whole hold: pure joint damping, nothing held
 
 
 @dataclass(frozen=True)
 class DriveConfig:
-    """Gains of the drives' own modes and the command timeout (ours; typical ANYmal values)."""
+    """Gains of the drives' own modes and their timeouts (ours; typical ANYmal values)."""
 
     freeze_kp: float = 200.0  # N·m/rad
     freeze_kd: float = 5.0  # N·m·s/rad
     damping_kd: float = 4.0  # N·m·s/rad
-    stale_after_s: float = 0.050  # DESIGN: commands older than 50 ms fall back to damping
+    stale_after_s: float = 0.050  # DESIGN: commands older than 50 ms are stale
+    # How long the drives hold after the commands stop: long enough for the launcher (or compose)
+    # to restart a dead controller (a WBC process is up and commanding again within ≈ 5 s).
+    hold_s: float = 20.0
+    hold_blend_s: float = 0.5  # from the last commanded pose to the stance, tau_ff to zero
 
 
 class DriveSupervisor:
     """Chooses the set-point each tick from the mode and the freshest command.
 
-    Starts in FREEZE; the first accepted command switches to COMMAND; if no command arrives for
-    ``stale_after_s`` of robot time while in COMMAND, it falls back to DAMPING and stays there until
-    commands flow again (a fresh command re-enters COMMAND) or a reset returns to FREEZE.
+    Starts in FREEZE; the first accepted command switches to COMMAND. If no command arrives for
+    ``stale_after_s`` of robot time while in COMMAND, the drives HOLD: PD with the freeze gains
+    on the last commanded joint angles, blended into the nominal stance (and the feed-forward
+    torque into zero) over ``hold_blend_s``, as a real robot's drives freeze when their controller
+    goes silent. A fresh command re-enters COMMAND at once; after ``hold_s`` without one the
+    drives fall back to DAMPING and stay there until commands flow again or a reset returns them
+    to FREEZE.
     """
 
     def __init__(self, q_stand: np.ndarray, config: DriveConfig | None = None) -> None:
         self.config = config or DriveConfig()
         n = q_stand.size
         zeros = np.zeros(n)
+        self._q_stand = q_stand.copy()
         self._freeze = DriveSetpoint(zeros, q_stand.copy(), zeros,
                                      np.full(n, self.config.freeze_kp),
                                      np.full(n, self.config.freeze_kd))
@@ -79,17 +89,30 @@ class DriveSupervisor:
         self._command_t_s = t_s
         self.mode = DriveMode.COMMAND
 
-    def setpoint(self, t_s: float) -> tuple[DriveSetpoint, bool]:
-        """Set-point for the tick starting at ``t_s``; the flag is True when it just went stale."""
-        went_stale = False
-        if self.mode is DriveMode.COMMAND and t_s - self._command_t_s > self.config.stale_after_s:
-            self.mode = DriveMode.DAMPING
-            went_stale = True
+    def setpoint(self, t_s: float) -> tuple[DriveSetpoint, DriveMode | None]:
+        """Set-point for the tick starting at ``t_s``, and the mode the drives just fell back to
+        because commands stopped (HOLD, then DAMPING), or None."""
+        entered = None
+        held_s = t_s - self._command_t_s - self.config.stale_after_s  # > 0: commands stale
+        if self.mode is DriveMode.COMMAND and held_s > 0:
+            self.mode = entered = DriveMode.HOLD
+        if self.mode is DriveMode.HOLD and held_s > self.config.hold_s:
+            self.mode = entered = DriveMode.DAMPING
         if self.mode is DriveMode.COMMAND:
-            return self._command, went_stale
+            return self._command, entered
+        if self.mode is DriveMode.HOLD:
+            return self._hold(held_s), entered
         if self.mode is DriveMode.DAMPING:
-            return self._damping, went_stale
-        return self._freeze, went_stale
+            return self._damping, entered
+        return self._freeze, entered
+
+    def _hold(self, held_s: float) -> DriveSetpoint:
+        blend = min(1.0, max(0.0, held_s / self.config.hold_blend_s))
+        last = self._command
+        return DriveSetpoint(tau_ff=(1.0 - blend) * last.tau_ff,
+                             q_ref=(1.0 - blend) * last.q_ref + blend * self._q_stand,
+                             qd_ref=np.zeros_like(last.q_ref), kp=self._freeze.kp,
+                             kd=self._freeze.kd)
 
     def freeze(self) -> None:
         self.mode = DriveMode.FREEZE

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import zenoh
 
 from vaeloco.services.sim.core import SimConfig, SimCore
-from vaeloco.shared.messages import JointCommand, Push, Reset
+from vaeloco.services.sim.drives import DriveConfig
+from vaeloco.shared.messages import JointCommand, MessageError, Push, Reset
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.sim")
@@ -64,10 +65,11 @@ class SimNode:
         with self._lock:
             # Refuse here, not only in the core, so a bad command can never shadow good ones.
             if cmd.k > self.core.k:
-                raise ValueError(f"command for tick {cmd.k} arrived at tick {self.core.k} "
+                raise MessageError(f"command for tick {cmd.k} arrived at tick {self.core.k} "
                                  "(from the future)")
             if self._command is not None and cmd.k < self._command.k:
-                raise ValueError(f"command for tick {cmd.k} after one for {self._command.k}")
+                raise MessageError(f"command for tick {cmd.k} after one for "
+                                   f"{self._command.k}")
             self._command = cmd
             self._lock.notify_all()
 
@@ -164,8 +166,10 @@ class SimNode:
 
 
 def main(robot: str, lockstep: bool = False, duration_s: float | None = None,
-         friction: float = 0.8, seed: int = 0) -> None:
-    config = SimNodeConfig(sim=SimConfig(robot=robot, friction=friction, seed=seed),
+         friction: float = 0.8, seed: int = 0, drive_hold_s: float | None = None) -> None:
+    drives = DriveConfig() if drive_hold_s is None else DriveConfig(hold_s=drive_hold_s)
+    config = SimNodeConfig(sim=SimConfig(robot=robot, friction=friction, seed=seed,
+                                         drives=drives),
                            lockstep=lockstep, duration_s=duration_s)
     with ServiceRuntime("sim", robot, priority="realtime") as runtime:
         node = SimNode(runtime, config)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vaeloco.services.sim.core import SimConfig, SimCore
-from vaeloco.services.sim.drives import DriveMode
+from vaeloco.services.sim.drives import DriveConfig, DriveMode
 from vaeloco.shared.messages import JointCommand, Push, Reset
 from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 
@@ -72,8 +72,8 @@ def test_lockstep_runs_are_bit_for_bit_repeatable():
     assert np.abs(a - c).max() > 1e-6  # the seed matters, so the equality above means something
 
 
-def test_stale_commands_fall_back_to_damping_and_say_so():
-    core = SimCore()
+def test_stale_commands_make_the_drives_hold_then_damp_and_say_so():
+    core = SimCore(SimConfig(drives=DriveConfig(hold_s=1.0)))
     run(core, 0.5)
     height_standing = core.state.base_pos_world[2]
     for _ in range(40):  # 0.1 s of a controller holding the stance
@@ -85,8 +85,15 @@ def test_stale_commands_fall_back_to_damping_and_say_so():
     events = []
     for _ in range(40):  # the controller goes silent
         events += core.step()[1]
+    assert core.mode is DriveMode.HOLD
+    assert len(events) == 1 and "hold" in events[0]
+    run(core, 0.8)
+    assert core.mode is DriveMode.HOLD
+    assert core.state.base_pos_world[2] > height_standing - 0.01  # held up
+    for _ in range(round(0.3 * 400)):
+        events += core.step()[1]
     assert core.mode is DriveMode.DAMPING
-    assert len(events) == 1 and "damping" in events[0]
+    assert len(events) == 2 and "damping" in events[1]
     run(core, 1.5)
     assert core.state.base_pos_world[2] < height_standing - 0.05  # damping does not hold it up
 
