@@ -2,9 +2,9 @@
 
 The Zenoh callback only enqueues (key, payload, receive time, sender time); a writer thread
 decodes and re-encodes (``shared/log_stream``), so a burst never blocks the network threads.
-SIGINT/SIGTERM drain the queue and finish the file. The writer reports how far behind the
-traffic it is (the age of the sample it is writing) and warns when that exceeds
-``MAX_LAG_S``.
+SIGINT/SIGTERM drain the queue and finish the file. When the writer falls more than
+``MAX_LAG_S`` behind the traffic (the age of the sample it is writing), it says so on its stats
+(``mode``: "recording, 2.3 s behind") and in its log.
 """
 
 from __future__ import annotations
@@ -60,7 +60,9 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
             runtime.timer.record(time.perf_counter() - t0)
             runtime.counters.add("msgs_in")
             lag_s = (time.time_ns() - item[2]) * 1e-9
-            if lag_s > MAX_LAG_S and time.monotonic() - last_lag_warning > 1.0:
+            behind = lag_s > MAX_LAG_S
+            runtime.mode = f"recording, {lag_s:.1f} s behind" if behind else "recording"
+            if behind and time.monotonic() - last_lag_warning > 1.0:
                 last_lag_warning = time.monotonic()
                 log.warning("recorder %.1f s behind the traffic (a kill now loses that much)",
                             lag_s)

@@ -1,0 +1,28 @@
+"""The expert walks an experiment analyses: the dataset's episodes, or a short fresh one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vaeloco.loops import default_gait, expert_loop
+from vaeloco.shared.clock import ticks_in
+from vaeloco.shared.episodes import Episode, EpisodeRecorder
+
+
+def expert_walk(robot: str = "anymal_b", seconds: float = 12.0, seed: int = 0) -> Episode:
+    """The expert trotting in place at the dataset's gait (swing 0.5 s, stance 0.075 s, §IV-A)
+    for ``seconds``, its measured states as an episode (what ``--quick`` analyses)."""
+    loop = expert_loop(robot, seed=seed)
+    gait = default_gait("expert")
+    recorder = EpisodeRecorder()
+    for _ in range(ticks_in(seconds)):
+        recorder.add(loop.step(gait).state)
+    return recorder.episode(robot=robot, source="expert walk", seconds=seconds)
+
+
+def dataset_episodes(data: Path, limit: int) -> list[Episode]:
+    """The first ``limit`` episodes of a dataset folder (``vaeloco dataset``)."""
+    paths = sorted(Path(data).glob("episode_*.npz"))[:limit]
+    if not paths:
+        raise ValueError(f"{data}: no episode_*.npz (make one with `vaeloco dataset`)")
+    return [Episode.load(p) for p in paths]
