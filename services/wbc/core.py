@@ -18,7 +18,8 @@ from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.contact_gate import TouchdownGate
 from vaeloco.services.wbc.hold import hold_plan
 from vaeloco.services.wbc.model import PlanKinematics, WholeBodyModel
-from vaeloco.services.wbc.qp import NJ, QpResult, TaskTargets, WholeBodyQp
+from vaeloco.services.wbc.qp import QpResult, TaskTargets, WholeBodyQp
+from vaeloco.services.wbc.qp_blocks import NJ
 from vaeloco.services.wbc.reference import TickReference, sample_plan
 from vaeloco.services.wbc.safety import FailureSupervisor, WbcStatus, plan_is_fresh
 from vaeloco.services.wbc.tasks import (
