@@ -6,7 +6,8 @@
 #   docker/build-offline.sh
 #   docker-compose -f compose.yaml -f compose.offline.yaml up
 # VAELOCO_PORT picks the router's port on 127.0.0.1 (default 7447), VAELOCO_FOXGLOVE_PORT the live
-# view's (default 8765). The REST plugin is not there.
+# view's (default 8765). The REST plugin is not there. The logins are compose.yaml's
+# (./credentials, made by `vaeloco credentials make credentials`).
 version: "2.4"
 
 x-offline: &offline
@@ -23,7 +24,10 @@ services:
     image: vaeloco:latest
     restart: unless-stopped
     network_mode: host
-    command: ["vaeloco", "router", "--listen", "tcp/127.0.0.1:${VAELOCO_PORT:-7447}"]
+    command: ["vaeloco", "router", "--listen", "tcp/127.0.0.1:${VAELOCO_PORT:-7447}",
+              "--credentials", "/credentials"]
+    volumes:
+      - ${VAELOCO_CREDENTIALS_DIR:-./credentials}:/credentials:ro
   recorder: *offline
   foxglove:  # publishes a port, so it cannot go on host networking: local-foxglove replaces it
     image: vaeloco:latest
@@ -37,7 +41,10 @@ services:
       VAELOCO_ZENOH_MODE: client
       VAELOCO_ZENOH_CONNECT: tcp/127.0.0.1:${VAELOCO_PORT:-7447}
       VAELOCO_FOXGLOVE_HOST: 127.0.0.1
+      VAELOCO_CREDENTIALS: /credentials
       MUJOCO_GL: osmesa
+    volumes:
+      - ${VAELOCO_CREDENTIALS_DIR:-./credentials}:/credentials:ro
   operator: *offline
   wbc: *offline
   planner: *offline

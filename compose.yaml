@@ -1,11 +1,15 @@
 # vaeloco over Docker: the eclipse/zenoh router and one container per service, each running the
 # same `vaeloco run <service>` command that `vaeloco up` starts as a local process.
+# Access control: the router checks every login and enforces the ACL (shared/zenoh_access.py);
+# make the logins once, into ./credentials (mounted read-only at /credentials everywhere):
+#   vaeloco credentials make credentials --mount-path /credentials
 #   docker compose up --build          # ANYmal B in real time, the demo square, logs in ./runs
 #   VAELOCO_ROBOT=anymal_c docker compose up          # ANYmal C
 #   VAELOCO_RECIPE=paper docker compose up            # the VAE planner writes z[d] only
 #   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
-#   zenoh --mode client --connect tcp/127.0.0.1:7447 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
-#   curl -X PUT -d '{"swing_s": 0.3}' http://127.0.0.1:8000/vaeloco/anymal_b/operator/gait/set
+#   zenoh --config credentials/user.json5 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
+#   VAELOCO_CREDENTIALS=credentials vaeloco gait set --swing 0.3
+# (No REST plugin: it would take requests from anyone, past the login and the ACL.)
 #   Foxglove -> Open connection -> ws://127.0.0.1:8765 (the live view, foxglove/vaeloco.json layout)
 # Without registry access: docker/build-offline.sh, then add `-f compose.offline.yaml` (see it).
 # Format 2.4 so that both `docker compose` and the older `docker-compose` read it.
@@ -16,9 +20,12 @@ x-vaeloco: &vaeloco
   image: vaeloco:latest
   restart: unless-stopped
   depends_on: [router]
+  volumes: &credentials-volume
+    - ${VAELOCO_CREDENTIALS_DIR:-./credentials}:/credentials:ro
   environment: &vaeloco-environment
     VAELOCO_ZENOH_MODE: client  # every container talks through the router
     VAELOCO_ZENOH_CONNECT: tcp/router:7447
+    VAELOCO_CREDENTIALS: /credentials  # each service logs in as itself
     VAELOCO_LOCKSTEP: ${VAELOCO_LOCKSTEP:-}
     MUJOCO_GL: osmesa
 
@@ -26,16 +33,17 @@ services:
   router:
     image: eclipse/zenoh:1.10.2
     restart: unless-stopped
-    command: ["--rest-http-port", "8000"]
+    command: ["-c", "/credentials/router.json5"]  # the logins' dictionary and the ACL
+    volumes: *credentials-volume
     ports:
       - "7447:7447"
-      - "8000:8000"
 
   recorder:
     <<: *vaeloco
     command: ["vaeloco", "run", "recorder", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--out", "/runs"]
     volumes:
       - ${VAELOCO_RUNS_DIR:-./runs}:/runs
+      - ${VAELOCO_CREDENTIALS_DIR:-./credentials}:/credentials:ro
     stop_grace_period: 60s  # SIGTERM writes out the backlog and finishes the MCAP file
 
   foxglove:  # the live view: Foxglove -> Open connection -> ws://127.0.0.1:8765

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import msgpack
 import numpy as np
@@ -112,9 +113,13 @@ def bad_payloads(cls: type[Message], seed: int = 0, partial: bool = False) -> li
 class Processes:
     """Service processes started by a test; every one is stopped at the end, whatever happens."""
 
-    def __init__(self, endpoint: str) -> None:
+    def __init__(self, endpoint: str, credentials: Path | None = None) -> None:
         self.endpoint = endpoint
-        self.env = os.environ | ZenohSettings(connect=(endpoint,)).as_env()
+        self.credentials = credentials  # with them the router checks logins and the ACL
+        settings = (ZenohSettings(connect=(endpoint,)) if credentials is None else
+                    ZenohSettings(mode="client", connect=(endpoint,), listen=(),
+                                  credentials=credentials))
+        self.env = os.environ | settings.as_env()
         self.procs: list[subprocess.Popen] = []
 
     def start(self, *argv: str) -> subprocess.Popen:
@@ -136,10 +141,11 @@ class Processes:
 
 
 @contextlib.contextmanager
-def loopback_system() -> Iterator[Processes]:
-    """A router on a free loopback port, and a place to start services connected to it."""
+def loopback_system(credentials: Path | None = None) -> Iterator[Processes]:
+    """A router on a free loopback port, and a place to start services connected to it (with
+    ``credentials``: a router that checks them and every service its client)."""
     port = free_port()
-    procs = Processes(f"tcp/127.0.0.1:{port}")
+    procs = Processes(f"tcp/127.0.0.1:{port}", credentials)
     try:
         procs.start("router", "--listen", procs.endpoint)
         wait_for_port(port, 30.0)
@@ -148,8 +154,10 @@ def loopback_system() -> Iterator[Processes]:
         procs.stop_all()
 
 
-def client_session(endpoint: str) -> zenoh.Session:
-    return zenoh.open(ZenohSettings(mode="client", connect=(endpoint,), listen=()).to_config())
+def client_session(endpoint: str, credentials: Path | None = None,
+                   user: str = "user") -> zenoh.Session:
+    return zenoh.open(ZenohSettings(mode="client", connect=(endpoint,), listen=(),
+                                    credentials=credentials, user=user).to_config())
 
 
 def wait_alive(session: zenoh.Session, key: str, timeout_s: float = 60.0) -> None:

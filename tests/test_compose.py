@@ -50,8 +50,7 @@ def options(args: list[str]) -> dict[str, str]:
 def test_compose_runs_the_launchers_services_behind_a_zenoh_router():
     services = compose()["services"]
     assert services["router"]["image"].startswith("eclipse/zenoh")
-    assert "7447:7447" in services["router"]["ports"]
-    assert "8000:8000" in services["router"]["ports"]
+    assert services["router"]["ports"] == ["7447:7447"]  # no REST port: it would bypass the ACL
     assert sorted(set(services) - {"router"}) == sorted(launcher_services())
 
 
@@ -66,6 +65,32 @@ def test_each_container_runs_the_same_cli_command(service):
     run = main.get_command(ctx, "run")
     run.make_context("run", command[2:], parent=ctx)
     assert spec["environment"]["VAELOCO_ZENOH_CONNECT"] == "tcp/router:7447"
+    assert spec["environment"]["VAELOCO_ZENOH_MODE"] == "client"
+
+
+def test_every_container_logs_in_and_the_router_enforces_the_acl(tmp_path):
+    """Each container sees the credentials folder at /credentials and logs in from it; the
+    router's configuration is the one `vaeloco credentials make --mount-path /credentials`
+    writes (the dictionary there, the generated ACL)."""
+    from vaeloco.credentials import make
+    from vaeloco.shared.zenoh_access import access_control
+
+    services = compose()["services"]
+    mount = "${VAELOCO_CREDENTIALS_DIR:-./credentials}:/credentials:ro"
+    for name, spec in services.items():
+        assert mount in spec["volumes"], name
+        if name != "router":
+            assert spec["environment"]["VAELOCO_CREDENTIALS"] == "/credentials", name
+    assert services["router"]["command"] == ["-c", "/credentials/router.json5"]
+    router = yaml.safe_load((make(tmp_path, mount_path="/credentials") / "router.json5")
+                            .read_text())  # JSON, which YAML reads
+    assert router["transport"]["auth"]["usrpwd"]["dictionary_file"] == \
+        "/credentials/dictionary.txt"
+    assert router["access_control"] == access_control()
+    offline = yaml.safe_load((ROOT / "compose.offline.yaml").read_text())["services"]
+    assert offline["local-router"]["command"][-2:] == ["--credentials", "/credentials"]
+    assert mount in offline["local-router"]["volumes"]
+    assert offline["local-foxglove"]["environment"]["VAELOCO_CREDENTIALS"] == "/credentials"
 
 
 def test_a_wrong_command_would_be_caught():

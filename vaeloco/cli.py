@@ -19,6 +19,11 @@ PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC
 SCENARIOS = ("square", "none")
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
+credentials_option = click.option(
+    "--credentials", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+    envvar="VAELOCO_CREDENTIALS",
+    help="Folder made by `vaeloco credentials make` (also $VAELOCO_CREDENTIALS); without it "
+         "the session logs in as nobody, which only an open router accepts.")
 
 
 @click.group()
@@ -57,9 +62,17 @@ def main(log_level: str) -> None:
 @click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
               flag_value=8765, default=None,
               help="Also serve the live Foxglove view (ws://127.0.0.1:8765, or the port given).")
+@click.option("--credentials", type=click.Path(file_okay=False, path_type=Path), default=None,
+              envvar="VAELOCO_CREDENTIALS",
+              help="Credentials folder to use, made there if empty (also $VAELOCO_CREDENTIALS; "
+                   "default: fresh ones in a temporary folder, removed at the end).")
+@click.option("--no-access-control", is_flag=True,
+              help="No authentication and no ACL: any process that reaches the router may "
+                   "drive the robot (services run as peers, as in the tests).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       recipe: str, verbose: bool, foxglove_port: int | None) -> None:
+       recipe: str, verbose: bool, foxglove_port: int | None, credentials: Path | None,
+       no_access_control: bool) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -78,30 +91,59 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
-               foxglove_port=foxglove_port)
-    except (RuntimeError, TimeoutError) as exc:
+               foxglove_port=foxglove_port, access_control=not no_access_control,
+               credentials=credentials)
+    except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 
 
 @main.command()
 @click.option("--listen", default="tcp/127.0.0.1:7447", show_default=True,
               help="Endpoint the router listens on.")
-def router(listen: str) -> None:
-    """A Zenoh router (what the eclipse/zenoh container is in compose)."""
+@credentials_option
+def router(listen: str, credentials: Path | None) -> None:
+    """A Zenoh router (what the eclipse/zenoh container is in compose); with credentials it
+    authenticates every session and enforces the ACL (shared/zenoh_access.py)."""
     import signal
     import threading
 
     import zenoh
 
-    from vaeloco.shared.runtime import log
+    from vaeloco.shared.runtime import REALTIME_PRIORITIES, log, set_scheduling
     from vaeloco.shared.zenoh_settings import router_settings
+
+    # Clients reach each other through the router: it is on the sim -> WBC -> sim path, so it
+    # runs at the sim's priority (before the session opens, so Zenoh's threads inherit it).
+    set_scheduling("realtime", REALTIME_PRIORITIES["sim"])
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    session = zenoh.open(router_settings(listen).to_config())
-    log.info("router listening on %s", listen)
+    session = zenoh.open(router_settings(listen, credentials).to_config())
+    log.info("router listening on %s, %s", listen,
+             "open (no credentials)" if credentials is None else f"credentials {credentials}")
     stop.wait()
     session.close()
+
+
+@main.group()
+def credentials() -> None:
+    """Zenoh logins: one per service, and `user` for people and tools."""
+
+
+@credentials.command("make")
+@click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True,
+              help="The router endpoint written into each client configuration.")
+@click.option("--mount-path", default=None,
+              help="Where a router container sees DIRECTORY (router.json5 names its dictionary "
+                   "there), e.g. /credentials in compose (default: DIRECTORY itself).")
+def credentials_make(directory: Path, connect: str, mount_path: str | None) -> None:
+    """Fresh random passwords, the router's dictionary and each identity's client file."""
+    from vaeloco.credentials import make
+
+    make(directory, connect, mount_path)
+    click.echo(f"credentials in {directory}: `vaeloco up --credentials {directory}`, "
+               f"`zenoh --config {directory / 'user.json5'} put ...`")
 
 
 @main.command()
@@ -152,22 +194,32 @@ def router(listen: str) -> None:
 @click.option("--listen", default=None,
               help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
                    "tcp/127.0.0.1:0 for a peer).")
+@credentials_option
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
         seed: int, out_dir: Path, file_name: str | None, ws_host: str, ws_port: int,
         planner_mode: str, sway_lateral: float,
         sway_yaw: float, sway_hz: float, lift_leg: str | None, recipe: str,
         threshold: float | None, no_respond: bool, model_path: Path | None,
         scenario_name: str, zenoh_mode: str | None, connect: str | None,
-        listen: str | None) -> None:
-    """Run one service alone (what each compose container runs)."""
+        listen: str | None, credentials: Path | None) -> None:
+    """Run one service alone (what each compose container runs); with credentials it logs in
+    as the service's own identity."""
     import os
 
-    from vaeloco.shared.zenoh_settings import ENV_CONNECT, ENV_LISTEN, ENV_MODE
+    from vaeloco.shared.zenoh_settings import (
+        ENV_CONNECT,
+        ENV_CREDENTIALS,
+        ENV_LISTEN,
+        ENV_MODE,
+        ENV_USER,
+    )
 
     # The flags become the environment the service's runtime reads (flags win over it).
-    for env, value in ((ENV_MODE, zenoh_mode), (ENV_CONNECT, connect), (ENV_LISTEN, listen)):
+    for env, value in ((ENV_MODE, zenoh_mode), (ENV_CONNECT, connect), (ENV_LISTEN, listen),
+                       (ENV_CREDENTIALS, None if credentials is None else str(credentials))):
         if value:
             os.environ[env] = value
+    os.environ[ENV_USER] = service
     if service == "sim":
         if not 0.0 < friction <= 5.0:
             raise click.BadParameter("must be in (0, 5]", param_hint="--friction")
@@ -266,9 +318,12 @@ def log_recover(src: Path, dst: Path) -> None:
 @click.option("--force", nargs=3, type=float, required=True, help="Force on the base, N, world.")
 @click.option("--duration", type=float, default=0.1, show_default=True, help="Seconds.")
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
-def push(robot: str, force: tuple[float, float, float], duration: float, connect: str) -> None:
+@credentials_option
+def push(robot: str, force: tuple[float, float, float], duration: float, connect: str,
+         credentials: Path | None) -> None:
     """Push the simulated robot's base (e.g. --force 0 80 0 --duration 0.1)."""
-    _put_message(robot, connect, "push", {"force_world": list(force), "duration_s": duration})
+    _put_message(robot, connect, credentials, "push",
+                 {"force_world": list(force), "duration_s": duration})
 
 
 @main.command()
@@ -277,9 +332,12 @@ def push(robot: str, force: tuple[float, float, float], duration: float, connect
 @click.option("--y", "y_m", type=float, default=0.0)
 @click.option("--yaw", "yaw_rad", type=float, default=0.0)
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
-def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str) -> None:
+@credentials_option
+def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str,
+          credentials: Path | None) -> None:
     """Put the simulated robot back in its nominal stance."""
-    _put_message(robot, connect, "reset", {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad})
+    _put_message(robot, connect, credentials, "reset",
+                 {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad})
 
 
 @main.group(invoke_without_command=True)
@@ -598,7 +656,8 @@ def gait() -> None:
 @click.option("--vy", type=float, default=None, help="Lateral velocity, m/s (base frame).")
 @click.option("--wz", type=float, default=None, help="Yaw rate, rad/s.")
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
-def gait_set(robot: str, connect: str, **fields: float | None) -> None:
+@credentials_option
+def gait_set(robot: str, connect: str, credentials: Path | None, **fields: float | None) -> None:
     """Send a partial update (only the options given), e.g. --swing 0.2 --vx 0.3."""
     from vaeloco.shared.keys import Keys
     from vaeloco.shared.messages import GaitParams, MessageError, decode_patch
@@ -609,7 +668,7 @@ def gait_set(robot: str, connect: str, **fields: float | None) -> None:
         decode_patch(payload, GaitParams)  # the operator checks again; fail early and clearly
     except MessageError as exc:
         raise click.ClickException(str(exc)) from None
-    with _session(connect) as session:
+    with _session(connect, credentials) as session:
         session.put(Keys(robot).gait_set, payload)
     click.echo(f"sent {payload.decode()}")
 
@@ -617,30 +676,42 @@ def gait_set(robot: str, connect: str, **fields: float | None) -> None:
 @gait.command("get")
 @robot_option
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
-def gait_get(robot: str, connect: str) -> None:
+@credentials_option
+def gait_get(robot: str, connect: str, credentials: Path | None) -> None:
     """Print the effective gait parameters (a query to the operator)."""
     from vaeloco.shared.keys import Keys
     from vaeloco.shared.messages import GaitParams, decode, to_json_obj
 
-    with _session(connect) as session:
+    with _session(connect, credentials) as session:
         replies = [r for r in session.get(Keys(robot).gait, timeout=2.0) if r.ok is not None]
     if not replies:
         raise click.ClickException("no operator answered (is the system up?)")
     click.echo(json.dumps(to_json_obj(decode(replies[0].ok.payload.to_bytes(), GaitParams))))
 
 
-def _session(connect: str):
+def _session(connect: str, credentials: Path | None = None):
+    """A client session of the router, logged in as the user with credentials."""
     import contextlib
 
     import zenoh
 
+    from vaeloco.shared.zenoh_access import USER
     from vaeloco.shared.zenoh_settings import ZenohSettings
 
-    settings = ZenohSettings(mode="client", connect=(connect,), listen=())
-    return contextlib.closing(zenoh.open(settings.to_config()))
+    try:
+        settings = ZenohSettings(mode="client", connect=(connect,), listen=(),
+                                 credentials=credentials, user=USER)
+        session = zenoh.open(settings.to_config())
+    except ValueError as exc:
+        raise click.ClickException(str(exc)) from None
+    except zenoh.ZError as exc:
+        raise click.ClickException(f"cannot join {connect} ({exc}): is the system up, and "
+                                   "does its router want credentials (--credentials)?") from None
+    return contextlib.closing(session)
 
 
-def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
+def _put_message(robot: str, connect: str, credentials: Path | None, topic: str,
+                 fields: dict) -> None:
     from vaeloco.shared.keys import Keys
     from vaeloco.shared.messages import MessageError, Push, Reset, encode, from_map
 
@@ -651,7 +722,7 @@ def _put_message(robot: str, connect: str, topic: str, fields: dict) -> None:
         raise click.ClickException(str(exc)) from None
     keys = Keys(robot)
     key = {"push": keys.push, "reset": keys.reset}[topic]
-    with _session(connect) as session:
+    with _session(connect, credentials) as session:
         session.put(key, encode(msg))
     click.echo(f"sent {json.dumps(fields)} to {key}")
 

@@ -6,6 +6,11 @@ awaited through its liveliness token before the next starts. The run ends when t
 simulated ``--duration`` seconds (or on Ctrl-C); then the services stop in reverse order with
 SIGTERM (SIGKILL only for one that ignores it), the recorder last so it keeps everything, and
 the MCAP path is printed.
+
+Access control is on by default: the router authenticates every session and enforces the ACL
+of :mod:`vaeloco.shared.zenoh_access`, and every service is its client, logged in as itself,
+with credentials made in a temporary folder (removed at the end) or the ``--credentials``
+folder; the user's login and the zenoh-cli command it takes are printed at start-up.
 """
 
 from __future__ import annotations
@@ -23,8 +28,10 @@ from pathlib import Path
 
 import zenoh
 
+from vaeloco.credentials import for_launch, remove, user_hint
 from vaeloco.services.recorder.node import run_file_name
 from vaeloco.shared.keys import Keys
+from vaeloco.shared.zenoh_access import USER
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
 STOP_TIMEOUT_S = 10.0
@@ -83,6 +90,10 @@ class LaunchPlan:
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
+    # The router checks logins and every service is its client (zenoh_access.py says why);
+    # off: an open system of peers. The credentials folder, or None: temporary ones.
+    access_control: bool = True
+    credentials: Path | None = None
     services: list[tuple[str, list[str]]] = field(default_factory=list)
     mcap_path: Path | None = None
 
@@ -124,6 +135,20 @@ class Launcher:
         self.processes: list[tuple[str, subprocess.Popen]] = []
         self.keys = Keys(plan.robot)
         self._env = os.environ | ZenohSettings(connect=(self.endpoint,)).as_env()
+        self.credentials: Path | None = None  # what the router checks, once running
+        self._temporary_credentials = False
+
+    def client_settings(self, user: str) -> ZenohSettings:
+        """A client session of this launcher's router, logged in as ``user`` if it checks."""
+        return ZenohSettings(mode="client", connect=(self.endpoint,), listen=(),
+                             credentials=self.credentials, user=user)
+
+    def _log_in(self) -> None:
+        """With access control: the credentials, and every service a client logging in."""
+        if self.plan.access_control:
+            self.credentials, self._temporary_credentials = for_launch(self.plan.credentials,
+                                                                       self.endpoint)
+            self._env = os.environ | self.client_settings(USER).as_env()
 
     def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
         stdout = None if self.verbose else subprocess.DEVNULL
@@ -147,11 +172,13 @@ class Launcher:
     @contextlib.contextmanager
     def running(self) -> Iterator[None]:
         try:
+            self._log_in()
             self._spawn("router", [sys.executable, "-m", "vaeloco.cli", "router",
                                    "--listen", self.endpoint])
             wait_for_port(self.port, 30.0)
-            settings = ZenohSettings(mode="client", connect=(self.endpoint,), listen=())
-            with contextlib.closing(zenoh.open(settings.to_config())) as session:
+            if self.credentials is not None:
+                print(user_hint(self.credentials, self.endpoint, self.plan.robot), flush=True)
+            with contextlib.closing(zenoh.open(self.client_settings(USER).to_config())) as session:
                 for service, extra in self.plan.services:
                     proc = self._spawn(service, service_command(service, self.plan.robot, *extra))
                     self._wait_alive(session, service, proc)
@@ -159,6 +186,8 @@ class Launcher:
             yield
         finally:
             self.stop()
+            if self._temporary_credentials and self.credentials is not None:
+                remove(self.credentials)
 
     def wait_sim(self) -> int:
         """Block until the sim exits (its duration is over); returns its exit code."""
@@ -197,7 +226,8 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
        model_path: Path | None = None, monitor_respond: bool = False,
        recipe: str = "quadrature", verbose: bool = False,
-       foxglove_port: int | None = None) -> Path | None:
+       foxglove_port: int | None = None, access_control: bool = True,
+       credentials: Path | None = None) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -214,7 +244,8 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
                            "pass --port 0 to pick a free one")
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
                       model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
-                      foxglove_port=foxglove_port)
+                      foxglove_port=foxglove_port, access_control=access_control,
+                      credentials=credentials)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     recipe_note = f", recipe {recipe}" if planner == "vae" else ""

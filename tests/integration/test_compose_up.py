@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from vaeloco.credentials import make
 from vaeloco.gait_metrics import swing_runs
 from vaeloco.launcher import free_port
 from vaeloco.report import DT_S, load_run
@@ -60,8 +61,12 @@ class Stack:
         self.port = free_port()
         self.project = f"vaeloco-test-{os.getpid()}"
         self.foxglove_port = free_port()
+        # The README's step: the logins, made into the folder compose mounts at /credentials.
+        self.credentials = make(runs_dir / "credentials", f"tcp/127.0.0.1:{self.port}",
+                                mount_path="/credentials")
         self.env = {"VAELOCO_PORT": str(self.port), "VAELOCO_LOCKSTEP": "1",
                     "VAELOCO_RUNS_DIR": str(runs_dir),
+                    "VAELOCO_CREDENTIALS_DIR": str(self.credentials),
                     "VAELOCO_FOXGLOVE_PORT": str(self.foxglove_port)}
         self.keys = Keys("anymal_b")
         self.states: list[RobotState] = []
@@ -73,7 +78,7 @@ class Stack:
 
     def open_session(self) -> None:
         settings = ZenohSettings(mode="client", connect=(f"tcp/127.0.0.1:{self.port}",),
-                                 listen=())
+                                 listen=(), credentials=self.credentials)
         deadline = time.monotonic() + 60
         while True:
             try:
@@ -108,8 +113,8 @@ class Stack:
                         lambda: len(self.states) - start >= robot_s / DT_S, 120 + 20 * robot_s)
 
     def put_gait(self, request: dict) -> None:
-        sh(str(ZENOH_CLI), "--mode", "client", "--connect", f"tcp/127.0.0.1:{self.port}",
-           "put", "-k", self.keys.gait_set, "-v", json.dumps(request), timeout_s=60)
+        sh(str(ZENOH_CLI), "--config", str(self.credentials / "user.json5"), "put", "-k",
+           self.keys.gait_set, "-v", json.dumps(request), timeout_s=60)
 
     def container(self, service: str) -> str:
         return self.compose("ps", "-q", service).stdout.strip()
