@@ -47,7 +47,7 @@ from vaeloco.shared.messages import GaitParams, decode
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
-SETTLE_S = 1.0  # the issue's: tracking error from 1 s after each command
+SETTLE_S = 1.0  # ours: tracking error from 1 s after each command (the operator's ramps end)
 RECORDER_DRAIN_S = 120.0  # a recorder behind on a busy machine gets this long to finish its file
 
 

@@ -9,8 +9,9 @@ on SIGINT and SIGTERM.
 
 Subscriptions decode and validate with :mod:`shared.messages`; a payload that fails is counted,
 logged and explained on the error key, and the handler never sees it. A handler may itself raise
-:class:`~shared.messages.MessageError` (or ``ValueError``) to reject a well-formed but unacceptable
-request the same way.
+:class:`~shared.messages.MessageError` to reject a well-formed but unacceptable request the same
+way. Any other exception in a handler is a bug, not a rejection: it is logged and reported on the
+error key as an internal error with its traceback, and the subscriber goes on.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import signal
 import struct
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -175,11 +177,11 @@ class ServiceRuntime:
             try:
                 payload = sample.payload.to_bytes()
                 handler(payload if cls is None else decode(payload, cls), key_str)
-            except (MessageError, ValueError) as exc:
+            except MessageError as exc:
                 self.reject(key_str, str(exc))
-            except Exception as exc:  # a bug in a handler must not kill the subscriber
+            except Exception:  # a bug in a handler must not kill the subscriber
                 log.exception("%s: handler for %s failed", self.service, key_str)
-                self.reject(key_str, f"internal error: {exc!r}")
+                self.report_error(key_str, f"internal error: {traceback.format_exc()}")
 
         self._declared.append(self.session.declare_subscriber(key, on_sample))
 
@@ -190,7 +192,7 @@ class ServiceRuntime:
             if reply.ok is not None:
                 try:
                     return decode(reply.ok.payload.to_bytes(), cls)
-                except ValueError as exc:
+                except MessageError as exc:
                     self.reject(key, str(exc))
         return None
 

@@ -34,8 +34,8 @@ from vaeloco.services.monitor.core import MonitorConfig
 from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 
-PUSH_DURATION_S = 0.1  # the 0.1 s pushes
-DETECTION_WINDOW_S = 0.05  # the "detected within 50 ms of its start"
+PUSH_DURATION_S = 0.1  # ours: a kick, short against a step (0.25 s swing)
+DETECTION_WINDOW_S = 0.05  # ours: detected within a fifth of a 0.25 s swing, in time to respond
 
 
 @dataclass(frozen=True)

@@ -99,7 +99,7 @@ class MonitorConfig:
     end_hold_s: float = 0.1  # ours: ELBO at or below the threshold this long ends a disturbance
     respond: bool = True  # False: detect only (the constant-cadence comparison, §V-H)
     response_swing_factor: float = 0.5  # §V-H: swing 250 -> 125 ms
-    response_duration_s: float = 1.5  # the 1.5 s
+    response_duration_s: float = 1.5  # ours: several recovery steps at the halved swing
     require_walking: bool = True  # disarmed while the gait's amplitude is 0 (standing)
 
     def __post_init__(self) -> None:

@@ -17,7 +17,7 @@ import threading
 import time
 
 from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
-from vaeloco.shared.messages import GaitParams, Reset, RobotState
+from vaeloco.shared.messages import GaitParams, MessageError, Reset, RobotState
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.monitor")
@@ -37,7 +37,7 @@ def run_monitor(runtime: ServiceRuntime, core: MonitorCore) -> None:
     def on_state(state: RobotState, _key: str) -> None:
         with lock:
             if state.k <= last_k[0]:
-                raise ValueError(f"state for tick {state.k} after tick {last_k[0]} "
+                raise MessageError(f"state for tick {state.k} after tick {last_k[0]} "
                                  "(repeated or out of order)")
             last_k[0] = state.k
         try:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from vaeloco.shared.messages import GaitOverride, GaitParams, decode_patch
+from vaeloco.shared.messages import GaitOverride, GaitParams, MessageError, decode_patch
 
 
 @dataclass(frozen=True)
@@ -51,20 +51,20 @@ class OperatorCore:
         self._override_until_s = 0.0
 
     def apply_request(self, payload: bytes) -> GaitParams:
-        """Set a new target from a partial update (JSON or msgpack); raises MessageError (a
-        ValueError) and changes nothing if any field is bad. Returns the new target."""
+        """Set a new target from a partial update (JSON or msgpack); raises MessageError and
+        changes nothing if any field is bad. Returns the new target."""
         fields = decode_patch(payload, GaitParams)
         amplitude = fields.get("amplitude")
         if self.max_amplitude is not None and amplitude is not None \
                 and amplitude > self.max_amplitude:
-            raise ValueError(f"field 'amplitude' {amplitude} above the model's calibrated maximum "
-                             f"{self.max_amplitude}")
+            raise MessageError(f"field 'amplitude' {amplitude} above the model's calibrated "
+                               f"maximum {self.max_amplitude}")
         target = dataclasses.replace(self.target, **fields)
         if target.amplitude == 0.0 and "amplitude" in fields:
             target = dataclasses.replace(target, vx=0.0, vy=0.0, wz=0.0)
         elif target.amplitude == 0.0 and any(getattr(target, n) != 0.0 for n in TWIST_FIELDS):
-            raise ValueError("a twist needs steps: the target amplitude is 0 (stand); set "
-                             "'amplitude' > 0 in the same or an earlier request to walk")
+            raise MessageError("a twist needs steps: the target amplitude is 0 (stand); set "
+                               "'amplitude' > 0 in the same or an earlier request to walk")
         self.target = target
         return self.target
 

@@ -148,7 +148,6 @@ class ExpertPlanner:
         self.data = self.model.createData()
         self.legs = LegKinematics(robot)
         self.base_planner = BaseMotionPlanner(config.base)
-        self.schedule = TrotSchedule(config.start_stance_s)
         self.base_height_m = (robot.base_height_stand_m - STAND_SAG_M
                               if config.base_height_m is None else config.base_height_m)
         q_pin = robot.pin_configuration(np.zeros(3), np.array([1.0, 0, 0, 0]), robot.q_stand)
@@ -157,8 +156,15 @@ class ExpertPlanner:
         self.hip_xy_base = self._footprint(robot, q_pin)  # nominal foot positions, base frame
         self.ground_foot_z_m = robot.foot_radius_m  # sphere centre height on the ground
         self._seq = 0
+        self.base_solves = 0  # how often the base motion was solved (the rest: evaluated)
+        self.reset()
+
+    # ------------------------------------------------------------------------------ API
+    def reset(self) -> None:
+        """Forget the walk (e.g. after a sim reset): the next state starts it anew, standing."""
+        self.schedule = TrotSchedule(self.config.start_stance_s)
         self._k: int | None = None
-        self._gait = config.gait()
+        self._gait = self.config.gait()
         self._twist_cmd = np.zeros(3)  # rate-limited (vx, vy, wz) in use
         self._yaw_ref = 0.0
         self._contact = np.ones(4)
@@ -168,19 +174,12 @@ class ExpertPlanner:
         self._swings_done = 0
         self.last_base_motion: BaseMotion | None = None
         self._base_solve: _BaseSolve | None = None
-        self.base_solves = 0  # how often the base motion was solved (the rest: evaluated)
         self.last_phase: Phase = self.schedule.phase
 
-    # ------------------------------------------------------------------------------ API
     @property
     def contact_now(self) -> np.ndarray:
         """(4,) planned contact of the tick of the last plan (1 stance, 0 swing)."""
         return self._contact.copy()
-
-    @property
-    def footholds_world(self) -> np.ndarray:
-        """(4, 3) each foot's current or next foothold [m]."""
-        return self._target_world.copy()
 
     def plan(self, state: RobotState, gait: GaitParams | None = None) -> Plan:
         """The plan for ticks state.k .. state.k + horizon - 1."""

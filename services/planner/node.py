@@ -1,15 +1,20 @@
-"""Zenoh adapter of the planner: ``sim/state`` + ``operator/gait`` in, ``planner/plan`` out.
+"""Zenoh adapter of the planner: ``sim/state`` + ``operator/gait`` (+ ``sim/reset``) in,
+``planner/plan`` out.
 
 One plan per state (states that pile up are skipped, newest first; the ``vae`` planner still
 observes every state, in the Zenoh thread, since its encoder window needs each one). Modes:
 ``stand`` holds, sways or lifts a foot (:mod:`vaeloco.services.planner.stand`); ``expert`` is the
 model-based trot planner (:mod:`services.planner.expert`) and ``vae`` plans in the learned latent
 space (:mod:`services.planner.vae_planner`); both follow the operator's effective gait parameters
-(queried once at start, then followed on every change).
+(queried once at start, then followed on every change). A ``sim/reset`` resets the plan
+source at the first state at the reset pose (:mod:`services.planner.reset_watch`): the stand
+planner captures the new stance, the expert starts its walk anew, the VAE planner refills its
+encoder window.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -17,9 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vaeloco.services.planner.reset_watch import ResetWatch
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.shared.mailbox import Mailbox
-from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, RobotState
+from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, Reset, RobotState
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.runtime import ServiceRuntime
 
@@ -30,10 +36,11 @@ PlanFunction = Callable[[RobotState, GaitParams], Plan]
 
 @dataclass
 class PlannerParts:
-    """What the node calls: ``plan`` per plan; ``observe`` (if any) with every state; ``latent``
-    (if any) after each plan, for ``planner/latent``."""
+    """What the node calls: ``plan`` per plan; ``reset`` on a sim reset; ``observe`` (if any)
+    with every state; ``latent`` (if any) after each plan, for ``planner/latent``."""
 
     plan: PlanFunction
+    reset: Callable[[], None]
     observe: Callable[[RobotState], None] | None = None
     latent: Callable[[int], PlannerLatent | None] | None = None
 
@@ -42,11 +49,12 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
                  model_path: str | None = None, recipe: str = "quadrature") -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
-        return PlannerParts(lambda state, _gait: stand.plan(state))
+        return PlannerParts(stand.plan, stand.reset)
     if mode == "expert":
         from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
 
-        return PlannerParts(ExpertPlanner(ExpertPlannerConfig(), get_robot(robot)).plan)
+        expert = ExpertPlanner(ExpertPlannerConfig(), get_robot(robot))
+        return PlannerParts(expert.plan, expert.reset)
     if mode == "vae":
         from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
@@ -56,7 +64,7 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
                  vae.latent.drive_dim)
-        return PlannerParts(vae.plan, vae.observe, vae.latent_message)
+        return PlannerParts(vae.plan, vae.reset, vae.observe, vae.latent_message)
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
 
@@ -66,12 +74,20 @@ def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None
     gait_lock = threading.Lock()
     planner_lock = threading.Lock()  # observe (Zenoh thread) vs plan (loop thread)
     gait = [GaitParams()]
+    resets = ResetWatch()
 
     def on_state(state: RobotState, _key: str) -> None:
-        if parts.observe is not None:
-            with planner_lock:
+        with planner_lock:
+            if resets.due(state):
+                parts.reset()
+                log.info("sim reset seen at tick %d: planner reset", state.k)
+            if parts.observe is not None:
                 parts.observe(state)
         states.put(state)
+
+    def on_reset(reset: Reset, _key: str) -> None:
+        with planner_lock:
+            resets.request(reset)
 
     def on_gait(new: GaitParams, _key: str) -> None:
         with gait_lock:
@@ -81,11 +97,13 @@ def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None
     latent_pub = None if parts.latent is None else runtime.publisher(keys.latent, drop=True)
     runtime.subscribe(keys.state, RobotState, on_state)
     runtime.subscribe(keys.gait, GaitParams, on_gait)
+    runtime.subscribe(keys.reset, Reset, on_reset)
     initial = runtime.query(runtime.keys.gait, GaitParams)
     if initial is not None:
         on_gait(initial, keys.gait)
     runtime.mode = mode
     runtime.ready()
+    plan_seq = 0
     while runtime.running:
         state = states.take(timeout_s=0.1)
         if state is None:
@@ -94,7 +112,13 @@ def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None
         with gait_lock:
             current_gait = gait[0]
         with planner_lock:
+            if resets.stale(state):  # taken before the reset it predates took effect
+                continue
             plan = parts.plan(state, current_gait)
+            # One sequence per sender: it must not restart when the VAE planner's warm-up stand
+            # plans give way to its own (the log and its readers count gaps by it).
+            plan_seq += 1
+            plan = dataclasses.replace(plan, seq=plan_seq)
             latent = None if parts.latent is None else parts.latent(plan.seq)
         plan_pub.put(plan)
         if latent is not None:

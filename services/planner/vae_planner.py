@@ -107,12 +107,16 @@ class VaePlanner:
         self._fit: HorizonFit | None = None
 
     def reset(self) -> None:
-        """Forget the history (after a sim reset): stand until the window is full again."""
+        """Forget the history (after a sim reset): stand, from the new pose, until the window
+        is full again."""
         self.features.reset()
         self.drive.reset()
         self.filter.reset()
+        self.stand.reset()
         self._observed_k = -1
         self._planned_k = -1
+        self.last_z = self.last_z_encoded = self.last_z_written = None
+        self.last_drive = 0.0
 
     @property
     def written_dims(self) -> tuple[int, ...]:

@@ -40,11 +40,6 @@ class TouchdownGate:
         self._lifted[:] = False
         self._landed[:] = False
 
-    @property
-    def landed_early(self) -> np.ndarray:
-        """(4,) bool: feet in planned swing that the gate holds as stance."""
-        return self._landed.copy()
-
     def update(self, planned_stance: np.ndarray, measured_contact: np.ndarray,
                height_m: np.ndarray | None = None) -> np.ndarray:
         """(4,) bool stance for this tick from the planned stance, the measured contact and each

@@ -2,8 +2,8 @@
 
 Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
 foot positions, base twist), never from the planner. The twist is resampled every 5 s uniformly
-from COMMAND_RANGES. ANYmal B walks the issue's 120 s (24 commands); the fast trot and ANYmal C
-walk 60 s each (12 commands), which keeps this file near 4 min of lockstep on one core.
+from COMMAND_RANGES. ANYmal B walks 120 s (24 commands); the fast trot and ANYmal C walk 60 s
+each (12 commands), which keeps this file near 4 min of lockstep on one core.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
     return Run(robot, config, recorder.episode(), fell)
 
 
-WALK_B_S = 120.0  # the issue's acceptance run
+WALK_B_S = 120.0  # two minutes: long enough for a slow drift or a rare stumble to show
 WALK_B_FAST_S = 60.0
 WALK_C_S = 60.0
 

@@ -2,7 +2,7 @@
 
 Torques enter the features divided by each robot's torque limit (shared.features) and the WBC
 runs C's own model; the planner is the B checkpoint as shipped. Measured from the sim's
-RobotState: no fall in 60 s at each of the issue's cadences, diagonal trot, swing durations.
+RobotState: no fall in 60 s at each cadence (swing 0.25 and 0.15 s), diagonal trot, swing durations.
 """
 
 from __future__ import annotations

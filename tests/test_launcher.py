@@ -1,0 +1,61 @@
+"""One ``--model``: ``vaeloco up --model X`` hands X to every service that uses the VAE, and
+each of them runs with it."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from vaeloco import launcher
+from vaeloco.cli import main
+from vaeloco.shared.model_paths import ORIGINAL_MODEL
+
+MODEL = ORIGINAL_MODEL  # any checkpoint other than the default
+
+
+class FakeLauncher:
+    """Records the plan instead of starting processes."""
+
+    plans: list[launcher.LaunchPlan] = []
+
+    def __init__(self, plan: launcher.LaunchPlan, port: int, verbose: bool = False) -> None:
+        self.plan, self.endpoint = plan, f"tcp/127.0.0.1:{port}"
+        FakeLauncher.plans.append(plan)
+
+    @contextlib.contextmanager
+    def running(self):
+        yield self
+
+    def supervise(self) -> int:
+        return 0
+
+
+def test_up_hands_the_model_to_planner_monitor_and_scenario(monkeypatch):
+    monkeypatch.setattr(launcher, "Launcher", FakeLauncher)
+    result = CliRunner().invoke(main, ["up", "--model", str(MODEL), "--port", "0",
+                                       "--duration", "1"])
+    assert result.exit_code == 0, result.output
+    services = dict(FakeLauncher.plans[-1].services)
+    for service in ("planner", "monitor", "scenario"):
+        args = services[service]
+        assert args[args.index("--model") + 1] == str(MODEL), (service, args)
+    assert "--model" not in services["sim"] + services["wbc"] + services["operator"]
+
+
+def test_run_monitor_and_planner_take_the_model(monkeypatch):
+    seen: dict[str, object] = {}
+    import vaeloco.services.monitor.node as monitor_node
+    import vaeloco.services.planner.node as planner_node
+
+    monkeypatch.setattr(monitor_node, "main", lambda robot, config: seen.update(monitor=config))
+    monkeypatch.setattr(planner_node, "main", lambda robot, mode, stand, model_path, recipe:
+                        seen.update(planner=model_path))
+    runner = CliRunner()
+    for argv in (["run", "monitor", "--model", str(MODEL)],
+                 ["run", "planner", "--planner-mode", "vae", "--model", str(MODEL)]):
+        result = runner.invoke(main, argv)
+        assert result.exit_code == 0, result.output
+    assert Path(seen["monitor"].model_path) == MODEL
+    assert Path(seen["planner"]) == MODEL
