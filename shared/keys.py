@@ -6,7 +6,8 @@ import re
 from dataclasses import dataclass
 
 PREFIX = "vaeloco"
-SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario", "foxglove")
+SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario", "foxglove",
+            "launcher")
 _CHUNK = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 

@@ -156,6 +156,9 @@ def credentials_make(directory: Path, connect: str, mount_path: str | None) -> N
 @click.option("--friction", type=float, default=0.8, show_default=True,
               help="sim: ground friction coefficient.")
 @click.option("--seed", type=int, default=0, show_default=True, help="sim: random seed.")
+@click.option("--drive-hold-s", type=click.FloatRange(0.0, 600.0), default=None,
+              help="sim: how long the drives hold the pose once commands stop, before damping "
+                   "(default 20 s).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("runs"), show_default=True, help="recorder: output folder.")
 @click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
@@ -196,8 +199,8 @@ def credentials_make(directory: Path, connect: str, mount_path: str | None) -> N
                    "tcp/127.0.0.1:0 for a peer).")
 @credentials_option
 def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
-        seed: int, out_dir: Path, file_name: str | None, ws_host: str, ws_port: int,
-        planner_mode: str, sway_lateral: float,
+        seed: int, drive_hold_s: float | None, out_dir: Path, file_name: str | None,
+        ws_host: str, ws_port: int, planner_mode: str, sway_lateral: float,
         sway_yaw: float, sway_hz: float, lift_leg: str | None, recipe: str,
         threshold: float | None, no_respond: bool, model_path: Path | None,
         scenario_name: str, zenoh_mode: str | None, connect: str | None,
@@ -225,7 +228,8 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
             raise click.BadParameter("must be in (0, 5]", param_hint="--friction")
         from vaeloco.services.sim.node import main as sim_main
 
-        sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed)
+        sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed,
+                 drive_hold_s=drive_hold_s)
     elif service == "planner":
         from vaeloco.services.planner.node import main as planner_main
         from vaeloco.services.planner.stand import StandPlannerConfig
@@ -726,6 +730,14 @@ def _put_message(robot: str, connect: str, credentials: Path | None, topic: str,
         session.put(key, encode(msg))
     click.echo(f"sent {json.dumps(fields)} to {key}")
 
+
+def _add_experiment_commands() -> None:
+    from vaeloco.paper.cli import paper
+
+    main.add_command(paper)
+
+
+_add_experiment_commands()
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -31,6 +31,7 @@ import zenoh
 from vaeloco.credentials import for_launch, remove, user_hint
 from vaeloco.services.recorder.node import run_file_name
 from vaeloco.shared.keys import Keys
+from vaeloco.shared.messages import Error, encode
 from vaeloco.shared.zenoh_access import USER
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
@@ -133,6 +134,7 @@ class Launcher:
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.verbose = verbose
         self.processes: list[tuple[str, subprocess.Popen]] = []
+        self.commands: dict[str, list[str]] = {}  # each service's command line, to restart it
         self.keys = Keys(plan.robot)
         self._env = os.environ | ZenohSettings(connect=(self.endpoint,)).as_env()
         self.credentials: Path | None = None  # what the router checks, once running
@@ -155,7 +157,18 @@ class Launcher:
         proc = subprocess.Popen(argv, env=self._env, stdout=stdout, stderr=None,
                                 start_new_session=True)
         self.processes.append((name, proc))
+        self.commands.setdefault(name, argv)  # the first command line: what a restart reuses
         return proc
+
+    def respawn(self, name: str, restarts: int) -> subprocess.Popen:
+        """Start a dead service again with its command (a recorder on a new file, so the one it
+        was writing stays for ``vaeloco log recover``)."""
+        argv = list(self.commands[name])
+        if name == "recorder" and "--file-name" in argv:
+            i = argv.index("--file-name") + 1
+            argv[i] = f"{Path(self.commands[name][i]).stem}_restart{restarts}.mcap"
+        self.processes = [(n, p) for n, p in self.processes if n != name]
+        return self._spawn(name, argv)
 
     def _wait_alive(self, session: zenoh.Session, service: str, proc: subprocess.Popen,
                     timeout_s: float = 60.0) -> None:
@@ -189,10 +202,19 @@ class Launcher:
             if self._temporary_credentials and self.credentials is not None:
                 remove(self.credentials)
 
-    def wait_sim(self) -> int:
-        """Block until the sim exits (its duration is over); returns its exit code."""
-        sim = next(proc for name, proc in self.processes if name == "sim")
-        return sim.wait()
+    def supervise(self, poll_s: float = 0.2) -> int:
+        """Keep every service up until the sim exits (the run is over); returns its exit code.
+
+        A service that dies is restarted after a back-off (1, 2, 4 ... 30 s, as compose's
+        ``restart: unless-stopped`` does), said in the log and on ``launcher/error``; one that
+        died ``MAX_RESTARTS`` times within ``RESTART_WINDOW_S`` is given up on and the run
+        fails. The sim is not restarted: a robot does not reboot mid-run.
+        """
+        watch = Supervisor(self, poll_s)
+        settings = self.client_settings("launcher")
+        with contextlib.closing(zenoh.open(settings.to_config())) as session:
+            watch.error_pub = session.declare_publisher(self.keys.error("launcher"))
+            return watch.run()
 
     def stop(self) -> None:
         """SIGTERM in reverse start order (recorder and router last); SIGKILL stragglers."""
@@ -209,6 +231,60 @@ class Launcher:
                     proc.kill()
                     proc.wait()
         self.processes.clear()
+
+
+MAX_RESTARTS = 5  # deaths of one service within RESTART_WINDOW_S before the run gives up
+RESTART_WINDOW_S = 60.0
+MAX_BACKOFF_S = 30.0
+NOT_RESTARTED = ("sim", "scenario")  # the robot itself; the scenario would replay its requests
+
+
+class Supervisor:
+    """Restarts the launcher's dead services with back-off; see :meth:`Launcher.supervise`."""
+
+    def __init__(self, launcher: Launcher, poll_s: float) -> None:
+        self.launcher = launcher
+        self.poll_s = poll_s
+        self.error_pub: zenoh.Publisher | None = None
+        self.deaths: dict[str, list[float]] = {}
+        self.due_s: dict[str, float] = {}  # service -> when to restart it
+        self._error_seq = 0
+
+    def report(self, key_service: str, reason: str) -> None:
+        print(f"  {reason}", flush=True)
+        if self.error_pub is not None:
+            self._error_seq += 1
+            self.error_pub.put(encode(Error(service="launcher", seq=self._error_seq,
+                                            key=self.launcher.keys.alive(key_service),
+                                            reason=reason)))
+
+    def run(self) -> int:
+        while True:
+            now = time.monotonic()
+            for name, proc in list(self.launcher.processes):
+                code = proc.poll()
+                if code is None or name in self.due_s:
+                    continue
+                if name == "sim":
+                    return code
+                if name in NOT_RESTARTED:
+                    continue
+                deaths = [t for t in self.deaths.get(name, []) if now - t < RESTART_WINDOW_S]
+                deaths.append(now)
+                self.deaths[name] = deaths
+                if len(deaths) > MAX_RESTARTS:
+                    raise RuntimeError(f"{name} exited {len(deaths)} times within "
+                                       f"{RESTART_WINDOW_S:g} s (last code {code}): giving up")
+                backoff_s = min(MAX_BACKOFF_S, 2.0 ** (len(deaths) - 1))
+                self.due_s[name] = now + backoff_s
+                self.report(name, f"{name} exited with code {code}: restarting in "
+                                  f"{backoff_s:g} s (restart {len(deaths)})")
+            for name, due_s in list(self.due_s.items()):
+                if now >= due_s:
+                    del self.due_s[name]
+                    proc = self.launcher.respawn(name, len(self.deaths[name]))
+                    self.report(name, f"{name} restarted (pid {proc.pid})")
+            time.sleep(self.poll_s)
 
 
 def scenario_amplitude(model_path: Path | None = None) -> float:
@@ -259,7 +335,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
         what = f"{duration_s:g} s" if duration_s is not None else "until Ctrl-C"
         print(f"running {what}", flush=True)
         try:
-            code = launcher.wait_sim()
+            code = launcher.supervise()
             if code != 0:
                 raise RuntimeError(f"sim exited with code {code}")
         except KeyboardInterrupt:

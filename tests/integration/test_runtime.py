@@ -1,5 +1,5 @@
 """The service runtime over real processes: heartbeat, liveliness, and the sim's stale-command
-fallback to damping, reported on its error key."""
+fallback to holding, then damping, reported on its error key."""
 
 import signal
 import threading
@@ -42,7 +42,7 @@ def test_heartbeat_at_1hz_and_liveliness_vanishes_when_killed():
     assert gone and gone[0] - killed_at < 0.5, "the token outlived the process"
 
 
-def test_sim_falls_back_to_damping_when_commands_stop_and_says_so():
+def test_sim_holds_then_falls_back_to_damping_when_commands_stop_and_says_so():
     keys = Keys("anymal_b")
     q_stand = get_robot("anymal_b").q_stand
     with loopback_system() as procs:
@@ -67,13 +67,17 @@ def test_sim_falls_back_to_damping_when_commands_stop_and_says_so():
                     decode(s.payload.to_bytes(), Error))),
                 session.declare_subscriber(keys.stats("sim"), lambda s: stats.append(
                     decode(s.payload.to_bytes(), Stats)))]
-        procs.start("run", "sim")
+        procs.start("run", "sim", "--drive-hold-s", "1.5")
         wait_alive(session, keys.alive("sim"))
         time.sleep(2.0)
         with lock:
             height_commanded = states[-1].base_pos_world[2]
         mode_while_commanded = stats[-1].mode
         sending.clear()  # the controller dies
+        time.sleep(1.0)
+        with lock:
+            height_holding = states[-1].base_pos_world[2]
+        mode_holding = stats[-1].mode
         time.sleep(2.5)
         with lock:
             height_after = states[-1].base_pos_world[2]
@@ -81,6 +85,8 @@ def test_sim_falls_back_to_damping_when_commands_stop_and_says_so():
             sub.undeclare()
         session.close()
     assert mode_while_commanded == "command"
+    assert mode_holding == "hold" and height_holding > height_commanded - 0.01  # held up
+    assert any("hold" in e.reason for e in errors)
     assert stats[-1].mode == "damping"
     assert any("damping" in e.reason for e in errors)
     assert height_after < height_commanded - 0.05  # damping alone does not hold the robot up
