@@ -49,3 +49,62 @@ def receptive_field_command(model_path: Path, data: Path | None, quick: bool,
         click.echo(f"z[{info['dim']}] ({name}): {shares}; newest quarter of the window "
                    f"{info['window_quarter_share_oldest_to_newest'][-1]:.0%}")
     click.echo(f"figure and numbers in {out_dir}")
+
+
+@paper.command("gait-statistics")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+                                                       path_type=Path),
+              default=DEFAULT_MODEL, show_default=True, help="VAE checkpoint.")
+@click.option("--seconds", type=click.FloatRange(1.0, 600.0), default=20.0, show_default=True,
+              help="Robot seconds of the VAE planner at each cadence.")
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="Expert dataset whose card's planned-ZMP distribution (all its "
+                                 "episodes, random twists included) is set beside ours.")
+@click.option("--quick", is_flag=True, help="4 s per cadence, two cadences, 6 s of the expert.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("paper/gait_statistics"), show_default=True)
+def gait_statistics_command(model_path: Path, seconds: float, data: Path | None, quick: bool,
+                            out_dir: Path) -> None:
+    """Planned ZMP distance to the support line, swing and full-support durations: the VAE
+    planner at several cadences against the expert that made the dataset (Figs. 9–10)."""
+    from vaeloco.paper import gait_statistics as gs
+    from vaeloco.paper.walks import expert_walk
+
+    robot = "anymal_b"
+    dataset = [expert_walk(robot, seconds=6.0 if quick else seconds)]
+    swings = (0.5, 0.25) if quick else gs.DEFAULT_SWINGS_S
+    result = gs.gait_statistics(dataset, robot, swings, 4.0 if quick else seconds, model_path)
+    if data is not None:
+        result["dataset_card"] = gs.dataset_card_zmp(data)
+    gs.write(result, out_dir)
+    nan = float("nan")
+    for name, run in result["runs"].items():
+        z, s, f = run["zmp_distance_m"], run["swing_s"], run["full_support_s"]
+        click.echo(f"{name}: ZMP median {1e3 * z.get('median', nan):+.1f} mm "
+                   f"(p5..p95 {1e3 * z.get('p5', nan):+.1f}..{1e3 * z.get('p95', nan):+.1f}); "
+                   f"swing median {1e3 * s.get('median', nan):.0f} ms; full support "
+                   f"median {1e3 * f.get('median', nan):.0f} ms")
+    click.echo(f"figure and numbers in {out_dir}")
+
+
+@paper.command("online-ranges")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+                                                       path_type=Path),
+              default=DEFAULT_MODEL, show_default=True, help="VAE checkpoint.")
+@click.option("--quick", is_flag=True, help="Two points per sweep, short windows (CI).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("paper/online_ranges"), show_default=True)
+def online_ranges_command(model_path: Path, quick: bool, out_dir: Path) -> None:
+    """Full support, step height and step length against their commands (§V-D)."""
+    from vaeloco.paper import online_ranges as ranges
+
+    sweeps = ranges.Sweeps.quick() if quick else ranges.Sweeps()
+    result = ranges.online_ranges(sweeps, model_path)
+    ranges.write(result, out_dir)
+    for sweep, rows in result["sweeps"].items():
+        for row in rows:
+            shown = {k: (None if v is None else round(v, 4)) for k, v in row.items()
+                     if k in ("full_support_s", "apex_m", "step_length_m", "swing_s")}
+            click.echo(f"{sweep} {row['command']:g}: {shown}"
+                       + (f" FELL ({row['fell']})" if row["fell"] else ""))
+    click.echo(f"figure and numbers in {out_dir}")
