@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import signal
 import subprocess
 import sys
 import threading
@@ -97,6 +98,8 @@ class Attacker:
                 self.k += 1
 
     def stop(self) -> None:
+        if self._stop.is_set():
+            return
         self._stop.set()
         self._thread.join(5)
         self._sub.undeclare()
@@ -123,6 +126,8 @@ class RefusedClient:
                 self.refused += 1
 
     def stop(self) -> None:
+        if self._stop.is_set():
+            return
         self._stop.set()
         self._thread.join(10)
         if self.joined is not None:
@@ -142,8 +147,10 @@ def run_system(out: Path, credentials: Path | None,
     with loopback_system(credentials) as procs:
         session = client_session(procs.endpoint, credentials)
         try:
-            for service, *extra in (("recorder", "--out", str(out), "--file-name", "run.mcap"),
-                                    ("operator",), ("wbc", "--lockstep"),
+            recorder = procs.start("run", "recorder", "--out", str(out), "--file-name",
+                                   "run.mcap")
+            wait_alive(session, KEYS.alive("recorder"))
+            for service, *extra in (("operator",), ("wbc", "--lockstep"),
                                     ("planner", "--planner-mode", "stand")):
                 procs.start("run", service, *extra)
                 wait_alive(session, KEYS.alive(service))
@@ -152,11 +159,15 @@ def run_system(out: Path, credentials: Path | None,
                 time.sleep(0.5)  # the forgeries flow before the robot starts
             sim = procs.start("run", "sim", "--lockstep", "--duration", f"{DURATION_S:g}")
             assert sim.wait(timeout=120) == 0
-            time.sleep(0.3)
         finally:
             for attacker in attackers:
                 attacker.stop()
-            session.close()
+        # What is in flight reaches the recorder, which then writes it all out (however long
+        # that takes on a busy machine), before the router goes.
+        time.sleep(1.0)
+        recorder.send_signal(signal.SIGTERM)
+        assert recorder.wait(timeout=300) == 0
+        session.close()
     return log.load(out / "run.mcap"), attackers
 
 
