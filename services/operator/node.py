@@ -1,5 +1,11 @@
-"""Zenoh adapter of the operator: ``operator/gait/set`` and ``monitor/override`` in,
-``operator/gait`` out (on every change, and to queries: ``vaeloco gait get``)."""
+"""Zenoh adapter of the operator: ``operator/gait/set``, ``monitor/override`` and ``sim/state``
+in, ``operator/gait`` out (on every change, and to queries: ``vaeloco gait get``).
+
+The operator runs on robot time, the ``t`` of the newest ``sim/state``, as the scenario and the
+monitor do: its rate limits ramp per second of robot time and the monitor's override expires
+after its ``expiry_s`` of robot time, in real time and in lockstep alike. Before the first state
+(no robot up yet) it runs on wall time, so a gait can be set and read without a sim.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +15,25 @@ import time
 import zenoh
 
 from vaeloco.services.operator.core import OperatorCore
-from vaeloco.shared.messages import GaitOverride, encode
+from vaeloco.shared.messages import GaitOverride, RobotState, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
-TICK_S = 0.02  # 50 Hz: how often the effective gait moves towards its target
+UPDATE_PERIOD_S = 0.02  # 50 Hz (wall time): how often the effective gait moves to its target
+
+
+class OperatorClock:
+    """Robot time from the state stream; wall time since start until a state arrives."""
+
+    def __init__(self) -> None:
+        self._started = time.monotonic()
+        self._robot_t_s: float | None = None
+
+    def on_state(self, t_s: float) -> None:
+        self._robot_t_s = t_s
+
+    def now_s(self) -> float:
+        robot = self._robot_t_s
+        return time.monotonic() - self._started if robot is None else robot
 
 
 def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> None:
@@ -21,7 +42,7 @@ def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> N
     keys = runtime.keys
     gait_pub = runtime.publisher(keys.gait, express=False)
     lock = threading.Lock()
-    started = time.monotonic()
+    clock = OperatorClock()
 
     def on_request(payload: bytes, _key: str) -> None:
         with lock:
@@ -29,7 +50,11 @@ def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> N
 
     def on_override(override: GaitOverride, _key: str) -> None:
         with lock:
-            core.apply_override(override, time.monotonic() - started)
+            core.apply_override(override, clock.now_s())
+
+    def on_state(state: RobotState, _key: str) -> None:
+        with lock:
+            clock.on_state(float(state.t))
 
     def on_query(query: zenoh.Query) -> None:
         with lock:
@@ -38,18 +63,25 @@ def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> N
 
     runtime.subscribe(keys.gait_set, None, on_request)
     runtime.subscribe(keys.override, GaitOverride, on_override)
+    runtime.subscribe(keys.state, RobotState, on_state)
     queryable = runtime.session.declare_queryable(keys.gait, on_query)
     runtime.mode = "serving"
     gait_pub.put(core.gait)
     runtime.ready()
-    next_tick = time.monotonic()
+    next_update = time.monotonic()
+    with lock:
+        last_s = clock.now_s()
     try:
         while runtime.running:
-            next_tick += TICK_S
-            runtime.stop_event.wait(max(0.0, next_tick - time.monotonic()))
+            next_update += UPDATE_PERIOD_S
+            runtime.stop_event.wait(max(0.0, next_update - time.monotonic()))
             t0 = time.perf_counter()
             with lock:
-                changed = core.tick(time.monotonic() - started, TICK_S)
+                now_s = clock.now_s()
+                # A sim that started after the operator: robot time replaces wall time.
+                dt_s = max(0.0, now_s - last_s)
+                last_s = now_s
+                changed = core.tick(now_s, dt_s)
                 gait = core.gait
             if changed:
                 gait_pub.put(gait)

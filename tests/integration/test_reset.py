@@ -1,8 +1,8 @@
 """A sim reset over Zenoh resets every stateful core: the robot stands at the new pose.
 
-Sim (lockstep), WBC and planner run as processes. After a reset to a pose 1.1 m away, the
-planner must capture the new stance (a planner that kept its old one would pull the base back
-across the floor), and the WBC and the sim start from the new pose.
+Sim (lockstep), WBC and planner (stand, expert, vae) run as processes. After a reset to a pose
+1.1 m away, the planner must capture the new stance (a planner that kept its old one would pull
+the base back across the floor), and the WBC and the sim start from the new pose.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ STAND_TICKS = 400  # 1 s standing before the reset
 AFTER_TICKS = 800  # 2 s after it
 
 
-@pytest.mark.parametrize("planner", ["stand", "expert"])
+@pytest.mark.parametrize("planner", ["stand", "expert", "vae"])
 def test_after_a_reset_the_robot_stands_at_the_new_pose(planner):
     keys = Keys("anymal_b")
     with loopback_system() as procs:
@@ -70,7 +70,8 @@ def test_after_a_reset_the_robot_stands_at_the_new_pose(planner):
         last_plan = plans[-1]
     pos = np.array([s.base_pos_world for s in after])
     yaw = roll_pitch_yaw(np.array([s.base_quat_world for s in after]))[:, 2]
-    # The stand planner holds the new pose; the expert trots in place there (no twist).
+    # The stand planner holds the new pose; the expert trots in place there (no twist), the VAE
+    # planner stands there (amplitude 0) once its encoder window has refilled.
     tolerance_m, tolerance_rad = (0.03, 0.05) if planner == "stand" else (0.15, 0.2)
     assert np.abs(pos[:, 0] - RESET.x_m).max() < tolerance_m
     assert np.abs(pos[:, 1] - RESET.y_m).max() < tolerance_m
