@@ -109,3 +109,19 @@ def test_settings_log_in_with_credentials_and_stay_open_without(tmp_path, monkey
     assert ZenohSettings().as_env()[ENV_CREDENTIALS] == ""
     monkeypatch.setenv(ENV_CREDENTIALS, "")
     assert ZenohSettings.from_env().credentials is None
+
+
+def test_router_json5_runs_a_router_that_refuses_strangers(tmp_path):
+    """The zenohd configuration, loaded as zenoh loads it: the `user` login gets in, a session
+    without one does not."""
+    from vaeloco.launcher import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    directory = make(tmp_path, endpoint)
+    config = zenoh.Config.from_file(str(directory / "router.json5"))
+    config.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    with zenoh.open(config):
+        with zenoh.open(zenoh.Config.from_file(str(identity_file(directory, USER)))):
+            pass
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(ZenohSettings(mode="client", connect=(endpoint,), listen=()).to_config())
