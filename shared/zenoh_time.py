@@ -1,6 +1,10 @@
-"""When the sender put a sample: its vaeloco send-time attachment, else its Zenoh timestamp."""
+"""When the sender put a sample (its vaeloco send-time attachment, else its Zenoh timestamp),
+and the inbox of a service that takes every key of a robot as it arrives (recorder, live view)."""
 
 from __future__ import annotations
+
+import queue
+import time
 
 import zenoh
 
@@ -20,3 +24,19 @@ def sender_time_ns(sample: zenoh.Sample) -> int | None:
     """The sender's clock when it put ``sample``: the send time a vaeloco publisher attaches, or
     the Zenoh timestamp of any other sender (a ``zenoh put``), or None."""
     return send_time_ns(sample) or zenoh_timestamp_ns(sample)
+
+
+Received = tuple[str, bytes, int, int | None]  # key, payload, receive time, sender time (ns)
+
+
+def subscribe_inbox(session: zenoh.Session, key_expr: str
+                    ) -> tuple[zenoh.Subscriber, queue.SimpleQueue[Received]]:
+    """Subscribe to ``key_expr``; every sample is queued with its receive and sender times. The
+    Zenoh callback only enqueues, so a slow consumer never blocks the network threads."""
+    inbox: queue.SimpleQueue[Received] = queue.SimpleQueue()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),
+                   sender_time_ns(sample)))
+
+    return session.declare_subscriber(key_expr, on_sample), inbox

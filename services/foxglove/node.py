@@ -15,11 +15,9 @@ import queue
 import time
 
 import foxglove
-import zenoh
-
 from vaeloco.shared.log_stream import LogRecord, LogStream, LogStreamConfig
 from vaeloco.shared.runtime import ServiceRuntime
-from vaeloco.shared.zenoh_time import sender_time_ns
+from vaeloco.shared.zenoh_time import subscribe_inbox
 
 log = logging.getLogger("vaeloco.foxglove")
 DEFAULT_HOST = "127.0.0.1"
@@ -53,13 +51,7 @@ def run_bridge(runtime: ServiceRuntime, host: str = DEFAULT_HOST, port: int = DE
                                    context=context)
     channels = FoxgloveChannels(context)
     stream = LogStream(runtime.keys.robot, LIVE_CONFIG)
-    inbox: queue.SimpleQueue[tuple[str, bytes, int, int | None]] = queue.SimpleQueue()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),
-                   sender_time_ns(sample)))
-
-    subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
+    subscriber, inbox = subscribe_inbox(runtime.session, runtime.keys.all)
     runtime.mode = "serving"
     runtime.ready()
     url = f"ws://{host}:{server.port}"

@@ -15,11 +15,9 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-import zenoh
-
 from vaeloco.services.recorder.mcap_log import McapLogWriter
 from vaeloco.shared.runtime import ServiceRuntime
-from vaeloco.shared.zenoh_time import sender_time_ns
+from vaeloco.shared.zenoh_time import subscribe_inbox
 
 log = logging.getLogger("vaeloco.recorder")
 FLUSH_PERIOD_S = 0.2
@@ -36,13 +34,7 @@ def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None =
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / (file_name or run_file_name(runtime.keys.robot))
     writer = McapLogWriter(path, runtime.keys.robot)
-    inbox: queue.SimpleQueue[tuple[str, bytes, int, int | None]] = queue.SimpleQueue()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),
-                   sender_time_ns(sample)))
-
-    subscriber = runtime.session.declare_subscriber(runtime.keys.all, on_sample)
+    subscriber, inbox = subscribe_inbox(runtime.session, runtime.keys.all)
     runtime.mode = "recording"
     runtime.ready()
     log.info("recording %s to %s", runtime.keys.all, path)

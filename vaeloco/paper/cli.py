@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
 
 from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+model_option = click.option("--model", "model_path", default=DEFAULT_MODEL, show_default=True,
+                            type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                            help="VAE checkpoint.")
+
+
+def out_option(default: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    return click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+                        default=Path(default), show_default=True,
+                        help="Folder for the figure and the numbers (JSON).")
 
 
 @click.group()
@@ -15,14 +27,11 @@ def paper() -> None:
 
 
 @paper.command("receptive-field")
-@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-                                                       path_type=Path),
-              default=DEFAULT_MODEL, show_default=True, help="VAE checkpoint.")
+@model_option
 @click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
               default=None, help="Expert dataset (default: a fresh 12 s expert walk).")
 @click.option("--quick", is_flag=True, help="A 6 s walk and 128 windows (CI).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("paper/receptive_field"), show_default=True)
+@out_option("paper/receptive_field")
 def receptive_field_command(model_path: Path, data: Path | None, quick: bool,
                             out_dir: Path) -> None:
     """Which inputs, and how far back in the window, drive the encoder's gait dims (§V-C)."""
@@ -52,17 +61,14 @@ def receptive_field_command(model_path: Path, data: Path | None, quick: bool,
 
 
 @paper.command("gait-statistics")
-@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-                                                       path_type=Path),
-              default=DEFAULT_MODEL, show_default=True, help="VAE checkpoint.")
+@model_option
 @click.option("--seconds", type=click.FloatRange(1.0, 600.0), default=20.0, show_default=True,
               help="Robot seconds of the VAE planner at each cadence.")
 @click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
               default=None, help="Expert dataset whose card's planned-ZMP distribution (all its "
                                  "episodes, random twists included) is set beside ours.")
 @click.option("--quick", is_flag=True, help="4 s per cadence, two cadences, 6 s of the expert.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("paper/gait_statistics"), show_default=True)
+@out_option("paper/gait_statistics")
 def gait_statistics_command(model_path: Path, seconds: float, data: Path | None, quick: bool,
                             out_dir: Path) -> None:
     """Planned ZMP distance to the support line, swing and full-support durations: the VAE
@@ -88,12 +94,9 @@ def gait_statistics_command(model_path: Path, seconds: float, data: Path | None,
 
 
 @paper.command("online-ranges")
-@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
-                                                       path_type=Path),
-              default=DEFAULT_MODEL, show_default=True, help="VAE checkpoint.")
+@model_option
 @click.option("--quick", is_flag=True, help="Two points per sweep, short windows (CI).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("paper/online_ranges"), show_default=True)
+@out_option("paper/online_ranges")
 def online_ranges_command(model_path: Path, quick: bool, out_dir: Path) -> None:
     """Full support, step height and step length against their commands (§V-D)."""
     from vaeloco.paper import online_ranges as ranges
@@ -107,4 +110,26 @@ def online_ranges_command(model_path: Path, quick: bool, out_dir: Path) -> None:
                      if k in ("full_support_s", "apex_m", "step_length_m", "swing_s")}
             click.echo(f"{sweep} {row['command']:g}: {shown}"
                        + (f" FELL ({row['fell']})" if row["fell"] else ""))
+    click.echo(f"figure and numbers in {out_dir}")
+
+
+@paper.command("push-latent")
+@model_option
+@click.option("--force", "force_n", type=click.FloatRange(0.0, 500.0), default=250.0,
+              show_default=True, help="Sideways push on the base for 0.1 s [N].")
+@click.option("--quick", is_flag=True, help="2 s before and 2 s after the push (CI).")
+@out_option("paper/push_latent")
+def push_latent_command(model_path: Path, force_n: float, quick: bool, out_dir: Path) -> None:
+    """The encoder's gait dims and the ELBO around a push, with and without the reactive
+    cadence (Fig. 11)."""
+    from vaeloco.paper import push_latent as pl
+
+    timing = {"push_at_s": 2.0, "after_s": 2.0} if quick else {"push_at_s": 3.0, "after_s": 4.0}
+    result = pl.push_latent(force_n, model_path=model_path, **timing)
+    pl.write(result, out_dir)
+    for name, run in result["runs"].items():
+        click.echo(f"{name}: ELBO max {run['elbo_before_max']:.1f} before, "
+                   f"{run['elbo_after_max']:.1f} after (threshold {run['threshold']:.1f}); "
+                   f"swing down to {run['min_swing_s']:g} s; "
+                   + ("fell" if run["fell"] else "stood"))
     click.echo(f"figure and numbers in {out_dir}")

@@ -25,6 +25,7 @@ from tqdm import tqdm  # noqa: E402
 
 from vaeloco import gait_metrics  # noqa: E402
 from vaeloco.loops import vae_loop  # noqa: E402
+from vaeloco.paper.results import write_results  # noqa: E402
 from vaeloco.paper.walks import PLAN_FIELDS, plan_row_extras  # noqa: E402
 from vaeloco.shared import zmp  # noqa: E402
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S, ticks_in  # noqa: E402
@@ -132,9 +133,4 @@ def plot(result: dict[str, Any], path: Path) -> None:
 
 
 def write(result: dict[str, Any], out_dir: Path) -> Path:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    plot(result, out_dir / "gait_statistics.png")
-    slim = {**result, "runs": {n: {k: v for k, v in r.items() if k != "_raw"}
-                               for n, r in result["runs"].items()}}
-    (out_dir / "gait_statistics.json").write_text(json.dumps(slim, indent=1))
-    return out_dir
+    return write_results(out_dir, "gait_statistics", result, plot, drop_from_runs="_raw")

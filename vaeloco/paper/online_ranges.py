@@ -12,7 +12,6 @@ step length the commanded velocity.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ from tqdm import tqdm  # noqa: E402
 from vaeloco import gait_metrics  # noqa: E402
 from vaeloco.evaluate import DATASET_GAIT  # noqa: E402
 from vaeloco.loops import vae_loop  # noqa: E402
+from vaeloco.paper.results import write_results  # noqa: E402
 from vaeloco.shared.clock import TICK_S, ticks_in  # noqa: E402
 from vaeloco.shared.episodes import Episode, EpisodeRecorder  # noqa: E402
 from vaeloco.shared.geometry import feet_world, rotation_matrix_from_quat_wxyz, yaw_of  # noqa: E402
@@ -151,7 +151,4 @@ def plot(result: dict[str, Any], path: Path) -> None:
 
 
 def write(result: dict[str, Any], out_dir: Path) -> Path:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    plot(result, out_dir / "online_ranges.png")
-    (out_dir / "online_ranges.json").write_text(json.dumps(result, indent=1))
-    return out_dir
+    return write_results(out_dir, "online_ranges", result, plot)

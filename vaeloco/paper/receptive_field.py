@@ -12,7 +12,6 @@ its training mean moves mu_d more than replacing the least salient one.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from vaeloco.paper.results import write_results  # noqa: E402
 from vaeloco.shared.episodes import Episode  # noqa: E402
 from vaeloco.shared.features import (  # noqa: E402
     FEATURE_NAMES,
@@ -127,7 +127,4 @@ def plot(result: dict[str, Any], path: Path) -> None:
 
 
 def write(result: dict[str, Any], out_dir: Path) -> Path:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    plot(result, out_dir / "receptive_field.png")
-    (out_dir / "receptive_field.json").write_text(json.dumps(result, indent=1))
-    return out_dir
+    return write_results(out_dir, "receptive_field", result, plot)
