@@ -22,7 +22,9 @@ peer listens, so a stranger could connect straight to it. A client listens nowhe
 in is the router, which authenticates and filters. A stranger in client mode is refused at the
 handshake; one in peer mode opens a session that reaches no one. The cost is one hop through the
 router for every message instead of a direct peer link: ≈ 0.1 ms more at the median for
-``sim/state`` on loopback, the ACL check itself not measurable against it (BENCHMARKS.md).
+``sim/state`` on loopback, the ACL check itself not measurable against it, but 3-6x the sim's
+deadline misses in real time on a loaded 2-core machine (BENCHMARKS.md). Peers with mutual TLS
+(each end knows the other's certificate name) would keep direct links under the same ACL.
 """
 
 from __future__ import annotations
