@@ -30,11 +30,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from vaeloco import log  # noqa: E402
-from vaeloco.services.planner import expert_metrics  # noqa: E402
+from vaeloco import (
+    gait_metrics,  # noqa: E402
+    log,  # noqa: E402
+)
+from vaeloco.shared.clock import TICK_S  # noqa: E402
 from vaeloco.shared.robots import LEGS  # noqa: E402
 
-DT_S = 1.0 / 400.0
+DT_S = TICK_S  # one control tick [s]
 GAIT_FIELDS = ("swing_s", "stance_s", "amplitude", "vx", "vy", "wz")
 
 
@@ -86,9 +89,9 @@ def load_run(path: Path) -> RunData:
 
 def _phases(contact: np.ndarray) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
     """(start index, duration s) of each measured swing and each full-support phase."""
-    swings = [(a, (b - a) * DT_S) for _, a, b in expert_metrics.swing_runs(contact)
+    swings = [(a, (b - a) * DT_S) for _, a, b in gait_metrics.swing_runs(contact)
               if (b - a) * DT_S >= 0.05]
-    full = [(a, (b - a) * DT_S) for a, b in expert_metrics.full_stance_runs(contact)]
+    full = [(a, (b - a) * DT_S) for a, b in gait_metrics.full_stance_runs(contact)]
     return sorted(swings), full
 
 
@@ -117,7 +120,7 @@ def summarize_run(run: RunData) -> dict[str, Any]:
                 "swings": len(measured),
                 "full_support_median_s": float(np.median(stance)) if stance else None})
         command = np.column_stack([np.nan_to_num(run.gait[n]) for n in ("vx", "vy", "wz")])
-        lin, ang = expert_metrics.twist_tracking_errors(t_s, ep["base_twist_base"], command,
+        lin, ang = gait_metrics.twist_tracking_errors(t_s, ep["base_twist_base"], command,
                                                         settle_s=1.0)
         out["twist_error"] = {"linear_mps_per_command": np.round(lin, 4).tolist(),
                               "yaw_radps_per_command": np.round(ang, 4).tolist()}
