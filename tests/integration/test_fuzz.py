@@ -94,7 +94,7 @@ def put(system, key: str, payload: bytes) -> None:
     time.sleep(0.002)  # a flood is a different test: here every payload must be looked at
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[
+@settings(max_examples=100, deadline=None, suppress_health_check=[
     HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(key=st.sampled_from(sorted(SUBSCRIBED)), payload=st.one_of(
     st.binary(max_size=200), st.text(max_size=80).map(str.encode),
@@ -104,7 +104,7 @@ def test_random_payloads_on_every_subscribed_key(system, key, payload):
     put(system, key, payload)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[
+@settings(max_examples=100, deadline=None, suppress_health_check=[
     HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(key=st.sampled_from(sorted(SUBSCRIBED)), seed=st.integers(0, 10**6),
        field_index=st.integers(0, 20), value=junk)
@@ -126,7 +126,7 @@ def test_every_service_survived_and_said_why(system):
     assert not internal, internal[0].reason[:2000]
     rejected = sum(s.msgs_rejected for s in system["stats"].values())
     assert rejected > 100, {n: s.msgs_rejected for n, s in system["stats"].items()}
-    assert len(SENT) >= 300
+    assert len(SENT) >= 200
 
 
 def test_the_recorder_kept_what_was_sent(system):

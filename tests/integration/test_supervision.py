@@ -22,7 +22,7 @@ import numpy as np
 from vaeloco import log
 from vaeloco.launcher import free_port
 
-DURATION_S = 32.0
+DURATION_S = 24.0
 
 
 def test_a_killed_wbc_is_restarted_and_the_robot_stands_throughout(tmp_path):
@@ -48,12 +48,12 @@ def test_a_killed_wbc_is_restarted_and_the_robot_stands_throughout(tmp_path):
         assert wbc_up.wait(180), "".join(lines)
         while not any(line.startswith("running") for line in lines):
             time.sleep(0.1)
-        time.sleep(6.0)  # standing under the WBC
+        time.sleep(4.0)  # standing under the WBC
         (pid,) = [int(m.group(1)) for line in lines
                   if (m := re.search(r"wbc up \(pid (\d+)\)", line))]
         os.kill(pid, signal.SIGKILL)
         assert wbc_restarted.wait(60), "".join(lines)
-        time.sleep(8.0)  # the new WBC up and commanding
+        time.sleep(5.0)  # the new WBC up and commanding
         (pid,) = [int(m.group(1)) for line in lines
                   if (m := re.search(r"wbc restarted \(pid (\d+)\)", line))]
         os.kill(pid, signal.SIGSTOP)

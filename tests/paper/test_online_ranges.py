@@ -20,7 +20,7 @@ def test_quick_online_ranges(tmp_path):
     stance = rows["stance_s"]
     assert stance[0.3]["full_support_s"] > stance[0.0]["full_support_s"] + 0.15
     assert abs(stance[0.3]["full_support_s"] - 0.3) < 0.06
-    vx = rows["vx_mps"]
-    assert vx[0.3]["step_length_m"] > vx[0.0]["step_length_m"] + 0.1
+    walking_in_place = stance[0.0]["step_length_m"]  # vx 0
+    assert rows["vx_mps"][0.3]["step_length_m"] > walking_in_place + 0.1
     for row in rows["amplitude_scale"].values():
         assert 0.01 < row["apex_m"] < 0.2  # the feet clear the ground, measured

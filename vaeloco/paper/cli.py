@@ -95,7 +95,8 @@ def gait_statistics_command(model_path: Path, seconds: float, data: Path | None,
 
 @paper.command("online-ranges")
 @model_option
-@click.option("--quick", is_flag=True, help="Two points per sweep, short windows (CI).")
+@click.option("--quick", is_flag=True,
+              help="Four short runs: stance 0 and 0.3 s, 1.5x amplitude, vx 0.3 (CI).")
 @out_option("paper/online_ranges")
 def online_ranges_command(model_path: Path, quick: bool, out_dir: Path) -> None:
     """Full support, step height and step length against their commands (§V-D)."""

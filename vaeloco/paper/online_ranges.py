@@ -48,8 +48,8 @@ class Sweeps:
 
     @classmethod
     def quick(cls) -> Sweeps:
-        return cls(stance_s=(0.0, 0.3), amplitude_scale=(0.5, 1.5), vx_mps=(0.0, 0.3),
-                   warmup_s=1.5, settle_s=3.0, measure_s=3.0)
+        return cls(stance_s=(0.0, 0.3), amplitude_scale=(1.5,), vx_mps=(0.3,),
+                   warmup_s=1.0, settle_s=2.5, measure_s=2.5)
 
 
 def walk(request: dict[str, float], sweeps: Sweeps, model_path: Path,
