@@ -20,7 +20,7 @@ the records of its log (pure: no I/O, the same for the MCAP recorder and the Fox
 
 Decimation counts robot ticks (``k``), so a log is the same whichever machine recorded it.
 Each record carries the MCAP sequence: the message's own ``seq`` where it has one (one counter per
-sender), else a per-topic counter.
+sender), else a per-topic counter (also for the decimated horizon, whose gaps are by design).
 """
 
 from __future__ import annotations
@@ -175,8 +175,8 @@ class LogStream:
         if isinstance(msg, Plan):
             add(key, self.codec.schema(PLAN_TICK_SCHEMA), self.codec.encode_plan_tick(msg), seq)
             if msg.k % self.config.horizon_every_ticks == 0:
-                add(key + HORIZON_SUFFIX, self.codec.schema(Plan.SCHEMA), self.codec.encode(msg),
-                    seq)
+                # Its own consecutive sequence: the decimation is no gap (the plan's seq is inside).
+                add(key + HORIZON_SUFFIX, self.codec.schema(Plan.SCHEMA), self.codec.encode(msg))
                 if self.scene is not None:
                     out.append(self._foxglove_record(
                         SCENE_TOPIC, self.scene.planned_feet(msg, log_time_ns), log_time_ns))

@@ -108,6 +108,7 @@ def test_a_plan_is_logged_every_tick_and_its_horizon_at_10_hz(tmp_path):
     assert ticks["gait.swing_s"][0] == pytest.approx(0.3)
     horizon = run["planner/plan/horizon"]
     assert horizon["k"].tolist() == [0, 40, 80]
+    assert horizon.sequence.tolist() == [0, 1, 2]  # decimated, not gaps: `log info` says none
     assert horizon["horizon_rows"].tolist() == [20] * 3
     np.testing.assert_allclose(horizon["base_pos_world"][0].reshape(20, 3)[:, 0], np.arange(20))
 
