@@ -14,6 +14,7 @@ from vaeloco.cli import main
 from vaeloco.loops import vae_loop
 from vaeloco.report import load_run, report
 from vaeloco.services.recorder.mcap_log import McapLogWriter
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import encode
 
@@ -50,7 +51,7 @@ def test_report_writes_the_plots_and_measured_numbers(run_log: Path, tmp_path: P
     for name in ("gait_diagram.png", "durations.png", "twist.png", "latent.png", "summary.json"):
         assert (out / name).stat().st_size > 200, name
     run = load_run(run_log)
-    swings = gait_metrics.swing_durations_s(run.states["contact"], 1 / 400)
+    swings = gait_metrics.swing_durations_s(run.states["contact"], TICK_S)
     assert summary["swings"] == swings.size > 6
     assert summary["states"] == round(SECONDS * 400)
     # The gait in effect follows the operator's rate-limited ramp to the request.

@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from vaeloco.paper.results import write_results  # noqa: E402
+from vaeloco.shared.clock import TICK_S  # noqa: E402
 from vaeloco.shared.episodes import Episode  # noqa: E402
 from vaeloco.shared.features import (  # noqa: E402
     FEATURE_NAMES,
@@ -111,7 +112,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     offsets = [(s.start, g) for g, s in FEATURE_SLICES.items()]
     for ax, name in zip(axes[:, 0], names, strict=True):
         heat = np.asarray(result["maps"][name])  # (N, 60)
-        age_s = (N_STATES - 1 - np.arange(N_STATES)) * STRIDE_TICKS / 400.0
+        age_s = (N_STATES - 1 - np.arange(N_STATES)) * STRIDE_TICKS * TICK_S
         image = ax.imshow(heat.T, aspect="auto", cmap="magma", origin="lower",
                           extent=(age_s[0], age_s[-1], -0.5, heat.shape[1] - 0.5))
         ax.set_yticks([o + (FEATURE_SLICES[g].stop - o) / 2 - 0.5 for o, g in offsets],

@@ -18,11 +18,12 @@ from vaeloco.closed_loop import MIN_BASE_HEIGHT_M
 from vaeloco.dataset import sample_command
 from vaeloco.loops import expert_loop
 from vaeloco.services.planner.expert import ExpertPlannerConfig
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
 from vaeloco.shared.geometry import feet_world
 from vaeloco.shared.robots import get_robot
 
-DT = 1 / 400
+DT = TICK_S
 # The 120 s lockstep walk (~100 s on a free core) runs in the first test that uses it: room for a
 # busy machine above the suite's default 300 s.
 pytestmark = pytest.mark.timeout(900)

@@ -18,12 +18,13 @@ from vaeloco.services.planner.footholds import (
 )
 from vaeloco.services.planner.leg_ik import LegKinematics
 from vaeloco.services.planner.swing import swing_foot
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import Plan, RobotState, decode, encode
 from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 from vaeloco.shared.zmp import signed_distance_to_line
 
-DT = 1 / 400
+DT = TICK_S
 
 
 # ------------------------------------------------------------------------------ swing

@@ -17,9 +17,10 @@ from vaeloco.services.planner.gait_schedule import (
     Phase,
     TrotSchedule,
 )
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.messages import GaitParams
 
-DT = 1 / 400
+DT = TICK_S
 
 
 def contact_sequence(schedule: TrotSchedule, gait: GaitParams, seconds: float) -> np.ndarray:

@@ -9,12 +9,13 @@ import pinocchio as pin
 import pytest
 
 from vaeloco.services.planner.stand import STAND_SAG_M, StandPlanner, StandPlannerConfig, smoothstep
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.messages import GaitParams, Plan, RobotState, decode, encode
 from vaeloco.shared.robots import LEGS, ROBOT_NAMES, get_robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-DT = 1 / 400
+DT = TICK_S
 
 
 def stand_state(robot_name: str, k: int = 0, yaw_rad: float = 0.0) -> RobotState:

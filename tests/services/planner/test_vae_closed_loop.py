@@ -21,9 +21,10 @@ import pytest
 from vaeloco import gait_metrics
 from vaeloco.closed_loop import ClosedLoop
 from vaeloco.loops import vae_loop
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
 
-DT_S = 1 / 400
+DT_S = TICK_S
 # (robot time [s], request): the scenario of the run
 DATA_S = 0.0, 6.0  # swing 0.5 s, stance 0.075 s: the dataset's trot
 WALK_S = 6.0, 16.0  # swing 0.25 s, vx = 0.3 m/s

@@ -12,8 +12,9 @@ import pytest
 
 from vaeloco import gait_metrics
 from vaeloco.loops import vae_loop
+from vaeloco.shared.clock import TICK_S
 
-DT_S = 1 / 400
+DT_S = TICK_S
 WALK_S = 60.0
 SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
 
