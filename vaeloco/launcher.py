@@ -167,8 +167,13 @@ class Launcher:
         if name == "recorder" and "--file-name" in argv:
             i = argv.index("--file-name") + 1
             argv[i] = f"{Path(self.commands[name][i]).stem}_restart{restarts}.mcap"
-        self.processes = [(n, p) for n, p in self.processes if n != name]
-        return self._spawn(name, argv)
+        # In the dead one's place, so that the stop order stays the start order reversed (the
+        # recorder and the router last).
+        position = next(i for i, (n, _) in enumerate(self.processes) if n == name)
+        proc = self._spawn(name, argv)
+        self.processes.pop()
+        self.processes[position] = (name, proc)
+        return proc
 
     def _wait_alive(self, session: zenoh.Session, service: str, proc: subprocess.Popen,
                     timeout_s: float = 60.0) -> None:

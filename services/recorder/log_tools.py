@@ -12,6 +12,9 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from vaeloco.services.recorder.mcap_log import McapLogWriter
+from vaeloco.services.recorder.spool import SPOOL_SUFFIX, replay, spool_path
+
 
 @dataclass
 class ChannelSummary:
@@ -86,6 +89,29 @@ class RecoveryReport:
 
 
 def recover(src: str | Path, dst: str | Path) -> RecoveryReport:
+    """A finished log from a killed recorder's files: its spool (``<run>.wire.mcap``, given or
+    found beside ``src``) converted to the log form, else every complete record of ``src``."""
+    src = Path(src)
+    spool = src if src.name.endswith(SPOOL_SUFFIX) else spool_path(src)
+    if spool.exists():
+        return _convert_spool(spool, Path(dst))
+    return _copy_records(src, dst)
+
+
+def _convert_spool(spool: Path, dst: Path) -> RecoveryReport:
+    items, truncated, reason = replay(spool)
+    robots = {key.split("/")[1] for key, *_ in items if key.count("/") >= 3}
+    if len(robots) != 1:
+        raise ValueError(f"{spool}: expected one robot's keys, found {sorted(robots)}")
+    writer = McapLogWriter(dst, robots.pop())
+    for item in items:
+        writer.write(*item)
+    writer.close()
+    return RecoveryReport(writer.message_count, len({key for key, *_ in items}), truncated,
+                          f"from the spool {spool.name}: {reason}")
+
+
+def _copy_records(src: str | Path, dst: str | Path) -> RecoveryReport:
     """Copy every complete record of a possibly truncated MCAP into a new, finished file."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}

@@ -215,3 +215,20 @@ def test_measured_swings_and_full_supports_are_logged_as_they_end(tmp_path):
     assert [r[:2] for r in rows] == [("swing", "LF"), ("swing", "RH"), ("full_support", "")]
     assert rows[0][2] == pytest.approx(0.3) and rows[2][2] == pytest.approx(0.1)
     assert phases.t_s[0] == pytest.approx(0.4)  # stamped when the phase ended
+
+
+def test_a_killed_recorders_spool_recovers_into_the_log_form(tmp_path):
+    from vaeloco.services.recorder.spool import WireSpool, spool_path
+
+    log_path = tmp_path / "killed.mcap"
+    spool = WireSpool(spool_path(log_path))
+    for k in range(2000):  # 5 s of states, then the process dies: no close()
+        spool.write(KEY, encode(state(k)), 10**9 + k * 2_500_000)
+    spool.write("vaeloco/anymal_b/operator/gait/set", b'{"vx": 0.2}', 10**10)
+    spool.flush()
+    report = recover(log_path, tmp_path / "fixed.mcap")  # finds the spool beside the log
+    assert report.truncated and "spool" in report.reason
+    run = log.load(tmp_path / "fixed.mcap")
+    ks = run["sim/state"]["k"].tolist()
+    assert ks == list(range(len(ks))) and 2000 - len(ks) < 400  # lost < 1 s: the last chunk
+    assert run["sim/state"].schema == "vaeloco.RobotState"  # in the log form
