@@ -57,7 +57,7 @@ services:
 
   operator:
     <<: *vaeloco
-    command: ["vaeloco", "run", "operator", "--robot", "${VAELOCO_ROBOT:-anymal_b}"]
+    command: ["vaeloco", "run", "operator", "--robot", "${VAELOCO_ROBOT:-anymal_b}", "--planner-mode", "vae", "--recipe", "${VAELOCO_RECIPE:-quadrature}"]
 
   wbc:
     <<: *vaeloco

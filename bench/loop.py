@@ -8,15 +8,23 @@ With ``--planner-mode vae`` the monitor runs too (detect only, as ``vaeloco up``
 service is in the loop; ``--walk`` sends the operator a trot at 0.3 m/s before the sim starts
 (swing ``--swing``, default 0.25 s, the paper's; the VAE at its drive amplitude) and reports the
 lowest base height, so a fall shows.
+
+In the same run: the CPU of every process (router and services, from /proc, over the robot
+seconds between the first state and the last few), and the machine's bare-sleep floor
+(:mod:`bench.sleep_floor`, a process that only sleeps to each 400 Hz deadline, beside the stack).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import msgpack
@@ -32,9 +40,40 @@ from vaeloco.shared.runtime import send_time_ns
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far (all its threads), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class CpuMeter:
+    """CPU of named processes between two snapshots, per wall second."""
+
+    def __init__(self) -> None:
+        self.pids: dict[str, int] = {}
+        self._start: tuple[float, dict[str, float]] | None = None
+        self.cores: dict[str, float] = {}
+
+    def snapshot(self) -> tuple[float, dict[str, float]]:
+        return time.monotonic(), {name: cpu_s(pid) for name, pid in self.pids.items()}
+
+    def start(self) -> None:
+        self._start = self.snapshot()
+
+    def stop(self) -> None:
+        if self._start is None or self.cores:
+            return
+        (t0, c0), (t1, c1) = self._start, self.snapshot()
+        self.cores = {name: (c1[name] - c0[name]) / (t1 - t0) for name in c0}
+
+
 def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
-            swing_s: float = 0.25) -> dict:
+            swing_s: float = 0.25,
+            while_running: Callable[[dict[str, int]], None] | None = None) -> dict:
+    """One run; ``while_running(pids)`` is called once the sim is up (a profiler's hook)."""
     keys = Keys(robot)
+    meter = CpuMeter()
+    ticks = ticks_in(seconds)
     heights: list[float] = []
     sent: dict[str, dict[int, int]] = {"state": {}, "plan": {}, "command": {}}
     stats: list[Stats] = []
@@ -45,6 +84,10 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             # Only the tick: a full validating decode here would load the machine under test.
             obj = msgpack.unpackb(sample.payload.to_bytes())
             k = obj["k"]
+            if name == "state" and k == 0:
+                meter.start()
+            elif name == "state" and k == ticks - 20:  # before the sim stops and exits
+                meter.stop()
             with lock:
                 sent[name][k] = send_time_ns(sample)
                 if name == "state" and k % 40 == 0:  # 10 Hz: the base height's raw float64
@@ -58,12 +101,14 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
                 session.declare_subscriber(keys.command, stamp("command")),
                 session.declare_subscriber(keys.stats("sim"), lambda s: stats.append(
                     decode(s.payload.to_bytes(), Stats)))]
-        services = [("recorder", ["--out", str(Path(runs))]), ("operator", []), ("wbc", []),
+        services = [("recorder", ["--out", str(Path(runs))]),
+                    ("operator", ["--planner-mode", planner_mode]), ("wbc", []),
                     ("planner", ["--planner-mode", planner_mode])]
         if planner_mode == "vae":
             services.append(("monitor", ["--no-respond"]))
+        meter.pids["router"] = procs.procs[0].pid
         for service, args in services:
-            procs.start("run", service, "--robot", robot, *args)
+            meter.pids[service] = procs.start("run", service, "--robot", robot, *args).pid
             wait_alive(session, keys.alive(service))
         if walk:
             from vaeloco.launcher import scenario_amplitude
@@ -72,13 +117,18 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             session.put(keys.gait_set, json.dumps({"swing_s": swing_s, "stance_s": 0.075,
                                                    "amplitude": amplitude, "vx": 0.3}))
             time.sleep(0.5)
+        floor = subprocess.Popen([sys.executable, "-m", "bench.sleep_floor", "--seconds",
+                                  f"{seconds:g}"], stdout=subprocess.PIPE, text=True)
         sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
+        meter.pids["sim"] = sim.pid
+        if while_running is not None:
+            while_running(dict(meter.pids))
         sim.wait(timeout=seconds + 60)
+        floor_result = json.loads(floor.communicate(timeout=60)[0])
         time.sleep(1.2)  # the sim's last heartbeat
         for sub in subs:
             sub.undeclare()
         session.close()
-    ticks = ticks_in(seconds)
     state_to_command = [(sent["command"][k] - t) * 1e-9 for k, t in sent["state"].items()
                         if k in sent["command"]]
     state_to_plan = [(sent["plan"][k] - t) * 1e-9 for k, t in sent["state"].items()
@@ -88,7 +138,9 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             "commands": len(sent["command"]), "state_to_command": percentiles_ms(state_to_command),
             "state_to_plan": percentiles_ms(state_to_plan),
             "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
-            "min_base_height_m": min(heights) if heights else None}
+            "min_base_height_m": min(heights) if heights else None,
+            "cpu_cores": meter.cores, "cpu_cores_total": sum(meter.cores.values()),
+            "sleep_floor": floor_result}
 
 
 def main() -> None:
@@ -106,6 +158,13 @@ def main() -> None:
     print(f"state → command p50 {s2c['p50_ms']:.3f} ms, p99 {s2c['p99_ms']:.3f} ms, "
           f"max {s2c['max_ms']:.1f} ms; state → plan p50 {s2p['p50_ms']:.3f} ms, "
           f"p99 {s2p['p99_ms']:.3f} ms; lowest base height {r['min_base_height_m']:.3f} m")
+    floor = r["sleep_floor"]
+    print(f"bare-sleep floor ({floor['scheduling']}): late > {floor['late_threshold_ms']:g} ms "
+          f"{floor['floor_misses']} / {floor['ticks']} ({floor['floor_miss_percent']:.2f} %), "
+          f"p99 {floor['late_p99_ms']:.3f} ms, max {floor['late_max_ms']:.1f} ms")
+    print(f"CPU {r['cpu_cores_total']:.2f} cores: " + ", ".join(
+        f"{name} {cores:.2f}" for name, cores in sorted(r["cpu_cores"].items(),
+                                                        key=lambda item: -item[1])))
     name = f"loop_{args.robot}_{args.planner_mode}{'_walk' if args.walk else ''}"
     save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode, "walk": args.walk,
                     "swing_s": args.swing if args.walk else None})

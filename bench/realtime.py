@@ -85,7 +85,8 @@ def run_system(robot: str, seconds: float, swing_s: float, stance_s: float,
         session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
         started = {}
         services = [("recorder", ["--out", str(out_dir), "--file-name", mcap_name]),
-                    ("operator", []), ("wbc", []), ("planner", ["--planner-mode", planner_mode])]
+                    ("operator", ["--planner-mode", planner_mode]), ("wbc", []),
+                    ("planner", ["--planner-mode", planner_mode])]
         if planner_mode == "vae":
             services.append(("monitor", ["--no-respond"]))
         for service, args in services:

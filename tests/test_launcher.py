@@ -38,10 +38,10 @@ def test_up_hands_the_model_to_planner_monitor_and_scenario(monkeypatch):
                                        "--duration", "1"])
     assert result.exit_code == 0, result.output
     services = dict(FakeLauncher.plans[-1].services)
-    for service in ("planner", "monitor", "scenario"):
+    for service in ("planner", "monitor", "scenario", "operator"):  # operator: its envelope
         args = services[service]
         assert args[args.index("--model") + 1] == str(MODEL), (service, args)
-    assert "--model" not in services["sim"] + services["wbc"] + services["operator"]
+    assert "--model" not in services["sim"] + services["wbc"]
 
 
 def test_run_monitor_and_planner_take_the_model(monkeypatch):

@@ -13,8 +13,6 @@ from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
 
-RUNNABLE_SERVICES = ("sim", "planner", "wbc", "monitor", "operator", "recorder", "scenario",
-                     "foxglove")
 PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
 SCENARIOS = ("square", "none")
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
@@ -146,67 +144,27 @@ def credentials_make(directory: Path, connect: str, mount_path: str | None) -> N
                f"`zenoh --config {directory / 'user.json5'} put ...`")
 
 
-@main.command()
-@click.argument("service", type=click.Choice(RUNNABLE_SERVICES))
-@robot_option
-@click.option("--duration", type=float, default=None, help="sim: seconds of robot time to run.")
-@click.option("--lockstep", is_flag=True, envvar="VAELOCO_LOCKSTEP",
-              help="sim: wait for each command; wbc: wait for each tick's plan "
-                   "(also $VAELOCO_LOCKSTEP=1).")
-@click.option("--friction", type=float, default=0.8, show_default=True,
-              help="sim: ground friction coefficient.")
-@click.option("--seed", type=int, default=0, show_default=True, help="sim: random seed.")
-@click.option("--drive-hold-s", type=click.FloatRange(0.0, 600.0), default=None,
-              help="sim: how long the drives hold the pose once commands stop, before damping "
-                   "(default 20 s).")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("runs"), show_default=True, help="recorder: output folder.")
-@click.option("--file-name", default=None, help="recorder: file name (default: robot + time).")
-@click.option("--ws-host", default="127.0.0.1", show_default=True, envvar="VAELOCO_FOXGLOVE_HOST",
-              help="foxglove: WebSocket address to serve on (also $VAELOCO_FOXGLOVE_HOST).")
-@click.option("--ws-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
-              help="foxglove: WebSocket port (0: any free one).")
-@click.option("--planner-mode", type=click.Choice(["stand", "expert", "vae"]), default="stand",
-              show_default=True, help="planner: which plan source.")
-@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="planner vae, monitor, scenario: VAE checkpoint (default: the "
-                                 "shipped default model).")
-@click.option("--scenario", "scenario_name", type=click.Choice(SCENARIOS), default="square",
-              show_default=True, help="scenario: which timed gait requests to send.")
-@click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
-              help="planner stand: lateral sway amplitude, m.")
-@click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
-              help="planner stand: yaw sway amplitude, rad.")
-@click.option("--sway-hz", type=click.FloatRange(0.01, 2.0), default=0.5, show_default=True,
-              help="planner stand: sway frequency, Hz.")
-@click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
-              help="planner stand: stand on three legs, lifting this foot 10 cm.")
-@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
-              show_default=True, envvar="VAELOCO_RECIPE",
-              help="planner (vae): write z[d] only (paper §III-B) or the quadrature phase dims "
-                   "too (ours); also $VAELOCO_RECIPE.")
-@click.option("--threshold", type=float, default=None,
-              help="monitor: ELBO threshold (default: monitor.json beside the checkpoint).")
-@click.option("--no-respond", is_flag=True,
-              help="monitor: detect only, no cadence override (constant cadence).")
-@click.option("--mode", "zenoh_mode", type=click.Choice(["peer", "client"]), default=None,
-              help="Zenoh mode (default: $VAELOCO_ZENOH_MODE or peer).")
-@click.option("--connect", default=None,
-              help="Zenoh endpoints, comma separated (default: $VAELOCO_ZENOH_CONNECT or "
-                   "tcp/127.0.0.1:7447).")
-@click.option("--listen", default=None,
-              help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
-                   "tcp/127.0.0.1:0 for a peer).")
-@credentials_option
-def run(service: str, robot: str, duration: float | None, lockstep: bool, friction: float,
-        seed: int, drive_hold_s: float | None, out_dir: Path, file_name: str | None,
-        ws_host: str, ws_port: int, planner_mode: str, sway_lateral: float,
-        sway_yaw: float, sway_hz: float, lift_leg: str | None, recipe: str,
-        threshold: float | None, no_respond: bool, model_path: Path | None,
-        scenario_name: str, zenoh_mode: str | None, connect: str | None,
-        listen: str | None, credentials: Path | None) -> None:
-    """Run one service alone (what each compose container runs); with credentials it logs in
-    as the service's own identity."""
+def service_options(function):
+    """What every ``vaeloco run <service>`` takes: the robot and how it reaches Zenoh."""
+    for option in reversed((
+            robot_option,
+            click.option("--mode", "zenoh_mode", type=click.Choice(["peer", "client"]),
+                         default=None, help="Zenoh mode (default: $VAELOCO_ZENOH_MODE or peer)."),
+            click.option("--connect", default=None,
+                         help="Zenoh endpoints, comma separated (default: $VAELOCO_ZENOH_CONNECT "
+                              "or tcp/127.0.0.1:7447)."),
+            click.option("--listen", default=None,
+                         help="Zenoh endpoints to listen on (default: $VAELOCO_ZENOH_LISTEN or "
+                              "tcp/127.0.0.1:0 for a peer)."),
+            credentials_option)):
+        function = option(function)
+    return function
+
+
+def _service_environment(service: str, zenoh_mode: str | None, connect: str | None,
+                         listen: str | None, credentials: Path | None) -> None:
+    """The flags become the environment the service's runtime reads (flags win over it); the
+    service logs in as itself."""
     import os
 
     from vaeloco.shared.zenoh_settings import (
@@ -217,55 +175,174 @@ def run(service: str, robot: str, duration: float | None, lockstep: bool, fricti
         ENV_USER,
     )
 
-    # The flags become the environment the service's runtime reads (flags win over it).
     for env, value in ((ENV_MODE, zenoh_mode), (ENV_CONNECT, connect), (ENV_LISTEN, listen),
                        (ENV_CREDENTIALS, None if credentials is None else str(credentials))):
         if value:
             os.environ[env] = value
     os.environ[ENV_USER] = service
-    if service == "sim":
-        if not 0.0 < friction <= 5.0:
-            raise click.BadParameter("must be in (0, 5]", param_hint="--friction")
-        from vaeloco.services.sim.node import main as sim_main
 
-        sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed,
-                 drive_hold_s=drive_hold_s)
-    elif service == "planner":
-        from vaeloco.services.planner.node import main as planner_main
-        from vaeloco.services.planner.stand import StandPlannerConfig
 
-        planner_main(robot, planner_mode, StandPlannerConfig(
-            sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
-            lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
-            recipe=recipe)
-    elif service == "scenario":
-        from vaeloco.launcher import scenario_amplitude
-        from vaeloco.services.scenario.core import scenario_steps
-        from vaeloco.services.scenario.node import main as scenario_main
+lockstep_option = click.option(
+    "--lockstep", is_flag=True, envvar="VAELOCO_LOCKSTEP",
+    help="Lockstep: the sim waits for each command, the WBC for each tick's plan "
+         "(also $VAELOCO_LOCKSTEP=1).")
+model_option = click.option(
+    "--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None, help="VAE checkpoint (default: the shipped default model).")
+recipe_option = click.option(
+    "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
+    envvar="VAELOCO_RECIPE",
+    help="The VAE planner's latent recipe: z[d] only (paper §III-B) or the quadrature phase "
+         "dims too (ours); also $VAELOCO_RECIPE.")
 
-        scenario_main(robot, scenario_steps(scenario_name, scenario_amplitude(model_path)))
-    elif service == "wbc":
-        from vaeloco.services.wbc.node import main as wbc_main
 
-        wbc_main(robot, lockstep=lockstep)
-    elif service == "monitor":
-        from vaeloco.services.monitor.core import MonitorConfig
-        from vaeloco.services.monitor.node import main as monitor_main
+@main.group()
+def run() -> None:
+    """Run one service alone (what each compose container runs); with credentials it logs in
+    as the service's own identity."""
 
-        model = {} if model_path is None else {"model_path": model_path}
-        monitor_main(robot, MonitorConfig(threshold=threshold, respond=not no_respond, **model))
-    elif service == "operator":
-        from vaeloco.services.operator.node import main as operator_main
 
-        operator_main(robot)
-    elif service == "recorder":
-        from vaeloco.services.recorder.node import main as recorder_main
+@run.command("sim")
+@service_options
+@lockstep_option
+@click.option("--duration", type=float, default=None, help="Seconds of robot time to run.")
+@click.option("--friction", type=click.FloatRange(0.0, 5.0, min_open=True), default=0.8,
+              show_default=True, help="Ground friction coefficient.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+@click.option("--drive-hold-s", type=click.FloatRange(0.0, 600.0), default=None,
+              help="How long the drives hold the pose once commands stop, before damping "
+                   "(default 20 s).")
+def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+            credentials: Path | None, lockstep: bool, duration: float | None, friction: float,
+            seed: int, drive_hold_s: float | None) -> None:
+    """The MuJoCo robot: sim/state out; wbc/command, sim/push, sim/reset in."""
+    _service_environment("sim", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.sim.node import main as sim_main
 
-        recorder_main(robot, out_dir, file_name)
-    elif service == "foxglove":
-        from vaeloco.services.foxglove.node import main as foxglove_main
+    sim_main(robot, lockstep=lockstep, duration_s=duration, friction=friction, seed=seed,
+             drive_hold_s=drive_hold_s)
 
-        foxglove_main(robot, ws_host, ws_port)
+
+@run.command("planner")
+@service_options
+@click.option("--planner-mode", type=click.Choice(["stand", "expert", "vae"]), default="stand",
+              show_default=True, help="Which plan source.")
+@model_option
+@recipe_option
+@click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
+              help="stand: lateral sway amplitude, m.")
+@click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
+              help="stand: yaw sway amplitude, rad.")
+@click.option("--sway-hz", type=click.FloatRange(0.01, 2.0), default=0.5, show_default=True,
+              help="stand: sway frequency, Hz.")
+@click.option("--lift-leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default=None,
+              help="stand: stand on three legs, lifting this foot 10 cm.")
+def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                credentials: Path | None, planner_mode: str, model_path: Path | None,
+                recipe: str, sway_lateral: float, sway_yaw: float, sway_hz: float,
+                lift_leg: str | None) -> None:
+    """The plan source (stand, expert or VAE): planner/plan (and planner/latent) out."""
+    _service_environment("planner", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.planner.node import main as planner_main
+    from vaeloco.services.planner.stand import StandPlannerConfig
+
+    planner_main(robot, planner_mode, StandPlannerConfig(
+        sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
+        lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
+        recipe=recipe)
+
+
+@run.command("wbc")
+@service_options
+@lockstep_option
+def run_wbc(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+            credentials: Path | None, lockstep: bool) -> None:
+    """The whole-body QP: sim/state and planner/plan in, wbc/command out."""
+    _service_environment("wbc", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.wbc.node import main as wbc_main
+
+    wbc_main(robot, lockstep=lockstep)
+
+
+@run.command("monitor")
+@service_options
+@model_option
+@click.option("--threshold", type=float, default=None,
+              help="ELBO threshold (default: monitor.json beside the checkpoint).")
+@click.option("--no-respond", is_flag=True,
+              help="Detect only, no cadence override (constant cadence).")
+def run_monitor(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                credentials: Path | None, model_path: Path | None, threshold: float | None,
+                no_respond: bool) -> None:
+    """The ELBO monitor: monitor/elbo, monitor/event and monitor/override out."""
+    _service_environment("monitor", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.monitor.core import MonitorConfig
+    from vaeloco.services.monitor.node import main as monitor_main
+
+    model = {} if model_path is None else {"model_path": model_path}
+    monitor_main(robot, MonitorConfig(threshold=threshold, respond=not no_respond, **model))
+
+
+@run.command("operator")
+@service_options
+@click.option("--planner-mode", type=click.Choice(["stand", "expert", "vae"]), default="vae",
+              show_default=True, help="Whose gait envelope to enforce.")
+@model_option
+@recipe_option
+def run_operator(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                 credentials: Path | None, planner_mode: str, model_path: Path | None,
+                 recipe: str) -> None:
+    """The one writer of the gait: operator/gait/set in (refused outside the planner's
+    measured envelope), operator/gait out."""
+    _service_environment("operator", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.operator.node import main as operator_main
+
+    operator_main(robot, planner_mode, model_path, recipe)
+
+
+@run.command("recorder")
+@service_options
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs"), show_default=True, help="Output folder.")
+@click.option("--file-name", default=None, help="File name (default: robot + time).")
+def run_recorder(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                 credentials: Path | None, out_dir: Path, file_name: str | None) -> None:
+    """Every message into one MCAP file."""
+    _service_environment("recorder", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.recorder.node import main as recorder_main
+
+    recorder_main(robot, out_dir, file_name)
+
+
+@run.command("scenario")
+@service_options
+@click.option("--scenario", "scenario_name", type=click.Choice(SCENARIOS), default="square",
+              show_default=True, help="Which timed gait requests to send.")
+@model_option
+def run_scenario(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                 credentials: Path | None, scenario_name: str, model_path: Path | None) -> None:
+    """Timed gait requests to the operator, on robot time."""
+    _service_environment("scenario", zenoh_mode, connect, listen, credentials)
+    from vaeloco.launcher import scenario_amplitude
+    from vaeloco.services.scenario.core import scenario_steps
+    from vaeloco.services.scenario.node import main as scenario_main
+
+    scenario_main(robot, scenario_steps(scenario_name, scenario_amplitude(model_path)))
+
+
+@run.command("foxglove")
+@service_options
+@click.option("--ws-host", default="127.0.0.1", show_default=True, envvar="VAELOCO_FOXGLOVE_HOST",
+              help="WebSocket address to serve on (also $VAELOCO_FOXGLOVE_HOST).")
+@click.option("--ws-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="WebSocket port (0: any free one).")
+def run_foxglove(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
+                 credentials: Path | None, ws_host: str, ws_port: int) -> None:
+    """The live Foxglove view: every message on a WebSocket, as the log has it."""
+    _service_environment("foxglove", zenoh_mode, connect, listen, credentials)
+    from vaeloco.services.foxglove.node import main as foxglove_main
+
+    foxglove_main(robot, ws_host, ws_port)
 
 
 @main.group()
@@ -321,13 +398,16 @@ def log_recover(src: Path, dst: Path) -> None:
 @robot_option
 @click.option("--force", nargs=3, type=float, required=True, help="Force on the base, N, world.")
 @click.option("--duration", type=float, default=0.1, show_default=True, help="Seconds.")
+@click.option("--fall-test", is_flag=True,
+              help="Push even beyond what the robot was measured to survive (it may fall).")
 @click.option("--connect", default="tcp/127.0.0.1:7447", show_default=True)
 @credentials_option
-def push(robot: str, force: tuple[float, float, float], duration: float, connect: str,
-         credentials: Path | None) -> None:
-    """Push the simulated robot's base (e.g. --force 0 80 0 --duration 0.1)."""
+def push(robot: str, force: tuple[float, float, float], duration: float, fall_test: bool,
+         connect: str, credentials: Path | None) -> None:
+    """Push the simulated robot's base (e.g. --force 0 80 0 --duration 0.1). A push larger
+    than the robot's measured survivable limits needs --fall-test (the sim refuses it)."""
     _put_message(robot, connect, credentials, "push",
-                 {"force_world": list(force), "duration_s": duration})
+                 {"force_world": list(force), "duration_s": duration, "fall_test": fall_test})
 
 
 @main.command()
@@ -499,6 +579,95 @@ def evaluate_command(model_path: Path | None, robot: str, recipe: str, quick: bo
     path = write_evaluation(result, out_dir)
     click.echo(markdown(result))
     click.echo(f"written: {path} (+ .md, .png)")
+
+
+@main.command("envelope")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
+              path_type=Path), default=None, help="VAE checkpoint (default: the shipped one).")
+@robot_option
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
+              show_default=True, help="Latent recipe of the VAE planner.")
+@click.option("--swing", "swing_s", type=(float, float), default=None,
+              help="Candidate swing range, s (default: the model's envelope file, else the "
+                   "message contract's range).")
+@click.option("--moving-swing-max", "moving_swing_max_s", type=float, default=None,
+              help="Candidate slowest swing at which a twist is allowed, s.")
+@click.option("--stance", "stance_s", type=(float, float), default=None,
+              help="Candidate full-support range, s.")
+@click.option("--amplitude", type=(float, float), default=None,
+              help="Candidate walking drive amplitudes (0 = stand is always in).")
+@click.option("--vx", "vx_max_mps", type=float, default=None, help="Candidate |vx| limit, m/s.")
+@click.option("--vy", "vy_max_mps", type=float, default=None, help="Candidate |vy| limit, m/s.")
+@click.option("--wz", "wz_max_radps", type=float, default=None,
+              help="Candidate |wz| limit, rad/s.")
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True)
+@click.option("--write", is_flag=True,
+              help="If every corner walked, write the envelope beside the model (the operator "
+                   "enforces it).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Results folder (default: runs/envelope/<model>_<recipe>).")
+def envelope_command(model_path: Path | None, robot: str, recipe: str,
+                     swing_s: tuple[float, float] | None, moving_swing_max_s: float | None,
+                     stance_s: tuple[float, float] | None,
+                     amplitude: tuple[float, float] | None, vx_max_mps: float | None,
+                     vy_max_mps: float | None, wz_max_radps: float | None, workers: int,
+                     write: bool, out_dir: Path | None) -> None:
+    """Walk every combination of a gait envelope's limits (lockstep, in-process, the whole
+    walking system) and report which corners walk; --write stores an envelope that holds."""
+    import dataclasses
+    from datetime import UTC, datetime
+
+    from vaeloco.envelope import CornerRunConfig, markdown_table, measure, summary
+    from vaeloco.services.operator.envelope import envelope_for, envelope_path
+    from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+    model_path = model_path or DEFAULT_MODEL
+    candidate, _ = envelope_for("vae", model_path, recipe)
+    given = {"swing_s": swing_s, "moving_swing_max_s": moving_swing_max_s, "stance_s": stance_s,
+             "amplitude": amplitude, "vx_max_mps": vx_max_mps, "vy_max_mps": vy_max_mps,
+             "wz_max_radps": wz_max_radps}
+    try:
+        candidate = dataclasses.replace(candidate, **{k: v for k, v in given.items()
+                                                      if v is not None})
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+    outside = [f"{name} {value}" for name, value in given.items() if value is not None
+               and not _inside_contract(name, value)]
+    if outside:
+        raise click.BadParameter("outside the GaitParams contract: " + ", ".join(outside))
+    config = CornerRunConfig(robot=robot, model_path=model_path, recipe=recipe)
+    results = measure(candidate, config, workers=workers)
+    table = markdown_table(results)
+    walked = sum(r.walked for r in results)
+    out_dir = out_dir or Path("runs") / "envelope" / f"{model_path.parent.name}_{recipe}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = {"envelope": candidate.to_json(), "config": dataclasses.asdict(config),
+              **summary(results)}
+    (out_dir / "corners.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    (out_dir / "corners.md").write_text(table + "\n")
+    click.echo(table)
+    click.echo(f"{walked} of {len(results)} corners walked; written: {out_dir / 'corners.json'}"
+               " (+ .md)")
+    if write:
+        if walked != len(results):
+            raise click.ClickException("not every corner walked: no envelope written")
+        date = datetime.now(UTC).date().isoformat()
+        measured = dataclasses.replace(candidate, source=(
+            f"vaeloco envelope --recipe {recipe}: all {len(results)} corners walked in "
+            f"lockstep, {date}"))
+        path = envelope_path(model_path, recipe)
+        measured.save(path)
+        click.echo(f"envelope written: {path}")
+
+
+def _inside_contract(name: str, value: float | tuple[float, float]) -> bool:
+    from vaeloco.shared.messages import GaitParams
+
+    field_name = {"vx_max_mps": "vx", "vy_max_mps": "vy", "wz_max_radps": "wz",
+                  "moving_swing_max_s": "swing_s"}.get(name, name)
+    spec = GaitParams.field_specs()[field_name]
+    values = value if isinstance(value, tuple) else (value,)
+    return all(spec.low <= v <= spec.high for v in values)
 
 
 @main.group()
@@ -722,6 +891,10 @@ def _put_message(robot: str, connect: str, credentials: Path | None, topic: str,
     cls = {"push": Push, "reset": Reset}[topic]
     try:
         msg = from_map({"schema": cls.SCHEMA, "v": cls.VERSION, **fields}, cls)
+        if isinstance(msg, Push):  # the sim would refuse it; say so here, where it was typed
+            from vaeloco.services.sim.push_limits import push_limits
+
+            push_limits(robot).check(msg)
     except MessageError as exc:
         raise click.ClickException(str(exc)) from None
     keys = Keys(robot)

@@ -105,11 +105,12 @@ class LaunchPlan:
                                                "--file-name", self.mcap_path.name]))
         if self.foxglove_port is not None:
             self.services.append(("foxglove", ["--ws-port", str(self.foxglove_port)]))
-        self.services.append(("operator", []))
         lockstep_args = ["--lockstep"] if self.lockstep else []
+        recipe = ["--recipe", self.recipe] if self.planner == "vae" else []
+        self.services.append(("operator", ["--planner-mode", self.planner or "stand", *recipe,
+                                           *self._model_args()]))
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            recipe = ["--recipe", self.recipe] if self.planner == "vae" else []
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *self._model_args()]))
             if self.monitor:

@@ -95,6 +95,7 @@ class WalkConfig:
     planner: str = "vae"  # the paper's VAE planner, or the expert that made its training data
     seed: int = 0
     model_path: Path | None = None  # None: the monitor config's model
+    recipe: str = "quadrature"  # the VAE planner's latent recipe
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     gait: GaitParams | None = None  # None: default_gait(planner)
     swing_s: float | None = None  # replaces the gait's swing duration (constant-cadence runs)
@@ -119,7 +120,8 @@ def walk_loop(config: WalkConfig) -> ClosedLoop:
         wbc = WbcCore(dataset_wbc_config(config.robot))
         amplitude = None
     else:
-        planner = VaePlanner(VaePlannerConfig(monitor_config.model_path), robot)
+        planner = VaePlanner(VaePlannerConfig(monitor_config.model_path, recipe=config.recipe),
+                             robot)
         wbc = WbcCore(WbcConfig(robot=config.robot))
         latent = monitor.model.latent
         amplitude = None if latent is None else latent.drive_amplitude

@@ -9,6 +9,9 @@ Standing means standing: amplitude 0 is the stand command, and a twist needs ste
 leaves the target amplitude at 0 with a non-zero twist is rejected (set an amplitude to walk), and
 a request of amplitude 0 also brings the twist targets to 0 (the base is never dragged over the
 ground by a twist on a standing robot).
+
+The gait envelope (:mod:`.envelope`) bounds every target: a request whose target lies outside the
+range the planner was measured to walk is refused whole, naming each parameter outside.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from vaeloco.services.operator.envelope import GaitEnvelope
 from vaeloco.shared.messages import GaitOverride, GaitParams, MessageError, decode_patch
 
 
@@ -39,14 +43,15 @@ def _approach(current: float, target: float, max_step: float) -> float:
 
 
 class OperatorCore:
-    """Target and effective gait, rate limits and the monitor's temporary override."""
+    """Target and effective gait, rate limits, the gait envelope and the monitor's temporary
+    override. ``envelope`` None: the message contract's ranges (nothing measured)."""
 
     def __init__(self, initial: GaitParams | None = None, limits: RateLimits | None = None,
-                 max_amplitude: float | None = None) -> None:
+                 envelope: GaitEnvelope | None = None) -> None:
         self.target = initial or GaitParams()
         self.gait = self.target  # effective
         self.limits = limits or RateLimits()
-        self.max_amplitude = max_amplitude  # a model's calibrated maximum, when one is known
+        self.envelope = envelope or GaitEnvelope.contract()
         self._override: GaitOverride | None = None
         self._override_until_s = 0.0
 
@@ -54,17 +59,13 @@ class OperatorCore:
         """Set a new target from a partial update (JSON or msgpack); raises MessageError and
         changes nothing if any field is bad. Returns the new target."""
         fields = decode_patch(payload, GaitParams)
-        amplitude = fields.get("amplitude")
-        if self.max_amplitude is not None and amplitude is not None \
-                and amplitude > self.max_amplitude:
-            raise MessageError(f"field 'amplitude' {amplitude} above the model's calibrated "
-                               f"maximum {self.max_amplitude}")
         target = dataclasses.replace(self.target, **fields)
         if target.amplitude == 0.0 and "amplitude" in fields:
             target = dataclasses.replace(target, vx=0.0, vy=0.0, wz=0.0)
         elif target.amplitude == 0.0 and any(getattr(target, n) != 0.0 for n in TWIST_FIELDS):
             raise MessageError("a twist needs steps: the target amplitude is 0 (stand); set "
                                "'amplitude' > 0 in the same or an earlier request to walk")
+        self.envelope.check(target)
         self.target = target
         return self.target
 

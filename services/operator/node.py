@@ -9,14 +9,19 @@ after its ``expiry_s`` of robot time, in real time and in lockstep alike. Before
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
+from pathlib import Path
 
 import zenoh
 
 from vaeloco.services.operator.core import OperatorCore
+from vaeloco.services.operator.envelope import envelope_for
 from vaeloco.shared.messages import GaitOverride, RobotState, encode
 from vaeloco.shared.runtime import ServiceRuntime
+
+log = logging.getLogger("vaeloco.operator")
 
 UPDATE_PERIOD_S = 0.02  # 50 Hz (wall time): how often the effective gait moves to its target
 
@@ -90,6 +95,13 @@ def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> N
         queryable.undeclare()
 
 
-def main(robot: str) -> None:
+def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,
+         recipe: str = "quadrature") -> None:
+    """Serve the gait of the planner ``planner_mode`` (its envelope bounds every request)."""
+    envelope, warning = envelope_for(planner_mode, model_path, recipe)
+    if warning:
+        log.warning(warning)
+    else:
+        log.info("gait envelope: %s", envelope.source)
     with ServiceRuntime("operator", robot) as runtime:
-        run_operator(runtime)
+        run_operator(runtime, OperatorCore(envelope=envelope))

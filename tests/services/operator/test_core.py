@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vaeloco.services.operator.core import OperatorCore, RateLimits
+from vaeloco.services.operator.envelope import GaitEnvelope
 from vaeloco.shared.messages import GaitOverride, GaitParams, MessageError
 
 
@@ -47,10 +48,20 @@ def test_override_patches_swing_then_expires():
     assert core.gait.swing_s == 0.25 and not core.override_active(2.0)
 
 
-def test_amplitude_above_the_models_maximum_is_refused():
-    core = OperatorCore(max_amplitude=2.0)
-    with pytest.raises(ValueError, match="calibrated maximum"):
-        core.apply_request(b'{"amplitude": 2.5}')
+def test_a_target_outside_the_envelope_is_refused_and_changes_nothing():
+    envelope = GaitEnvelope(swing_s=(0.15, 0.5), moving_swing_max_s=0.5, stance_s=(0.0, 0.2),
+                            amplitude=(1.0, 2.0),
+                            vx_max_mps=0.5, vy_max_mps=0.2, wz_max_radps=0.5, source="a test")
+    core = OperatorCore(GaitParams(swing_s=0.25, amplitude=1.5), envelope=envelope)
+    before = core.target
+    for request in (b'{"amplitude": 2.5}', b'{"swing_s": 0.1}', b'{"vx": -0.6}',
+                    b'{"amplitude": 0.5}', b'{"stance_s": 0.3, "wz": 0.6}'):
+        with pytest.raises(MessageError, match="gait envelope"):
+            core.apply_request(request)
+        assert core.target is before
+    core.apply_request(b'{"swing_s": 0.15, "vx": 0.5, "vy": -0.2, "wz": 0.5}')
+    assert core.target.swing_s == 0.15 and core.target.vx == 0.5
+    core.apply_request(b'{"amplitude": 0}')  # the stand is always inside
     assert core.target.amplitude == 0.0
 
 

@@ -28,7 +28,8 @@ def test_ramps_and_the_override_expiry_run_on_robot_time():
     keys = Keys("anymal_b")
     with loopback_system() as procs:
         session = client_session(procs.endpoint)
-        procs.start("run", "operator")
+        # the contract's ranges (no envelope): a twist at the default 0.5 s swing is the point
+        procs.start("run", "operator", "--planner-mode", "stand")
         wait_alive(session, keys.alive("operator"))
         state_pub = session.declare_publisher(keys.state)
         robot_t = [0.0]
