@@ -44,35 +44,44 @@ class FoxgloveChannels:
         channel.log(record.data, log_time=record.log_time_ns)
 
 
-def run_bridge(runtime: ServiceRuntime, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
-    """Serve the robot's traffic until the runtime is told to stop."""
-    context = foxglove.Context()
-    server = foxglove.start_server(name=f"vaeloco {runtime.keys.robot}", host=host, port=port,
-                                   context=context)
-    channels = FoxgloveChannels(context)
-    stream = LogStream(runtime.keys.robot, LIVE_CONFIG)
-    subscriber, inbox = subscribe_inbox(runtime.session, runtime.keys.all)
-    runtime.mode = "serving"
-    runtime.ready()
-    url = f"ws://{host}:{server.port}"
-    log.info("Foxglove live view of %s on %s", runtime.keys.all, url)
-    print(f"foxglove live view on {url}", flush=True)
-    try:
-        while runtime.running:
-            try:
-                item = inbox.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            t0 = time.perf_counter()
-            for record in stream.records(*item):
-                channels.log(record)
-            runtime.timer.record(time.perf_counter() - t0)
-            runtime.counters.add("msgs_in")
-    finally:
-        subscriber.undeclare()
-        server.stop()
+class FoxgloveNode:
+    """Every message of the robot, in its log form, on a Foxglove WebSocket server."""
+
+    def __init__(self, runtime: ServiceRuntime, host: str = DEFAULT_HOST,
+                 port: int = DEFAULT_PORT) -> None:
+        self.runtime = runtime
+        self.host = host
+        self._context = foxglove.Context()
+        self._server = foxglove.start_server(name=f"vaeloco {runtime.keys.robot}", host=host,
+                                             port=port, context=self._context)
+        self._channels = FoxgloveChannels(self._context)
+        self._stream = LogStream(runtime.keys.robot, LIVE_CONFIG)
+        self._subscriber, self._inbox = subscribe_inbox(runtime.session, runtime.keys.all)
+
+    def run(self) -> None:
+        """Serve the robot's traffic until the runtime is told to stop."""
+        runtime = self.runtime
+        runtime.mode = "serving"
+        runtime.ready()
+        url = f"ws://{self.host}:{self._server.port}"
+        log.info("Foxglove live view of %s on %s", runtime.keys.all, url)
+        print(f"foxglove live view on {url}", flush=True)
+        try:
+            while runtime.running:
+                try:
+                    item = self._inbox.get(timeout=0.05)
+                except queue.Empty:
+                    continue
+                t0 = time.perf_counter()
+                for record in self._stream.records(*item):
+                    self._channels.log(record)
+                runtime.timer.record(time.perf_counter() - t0)
+                runtime.counters.add("msgs_in")
+        finally:
+            self._subscriber.undeclare()
+            self._server.stop()
 
 
 def main(robot: str, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
     with ServiceRuntime("foxglove", robot, priority="background") as runtime:
-        run_bridge(runtime, host, port)
+        FoxgloveNode(runtime, host, port).run()

@@ -25,82 +25,93 @@ QUEUE_TICKS = 800  # 2 s of states; a monitor this far behind drops them and sta
 _RESET = object()
 
 
-def run_monitor(runtime: ServiceRuntime, core: MonitorCore) -> None:
-    """Serve until stopped."""
-    keys = runtime.keys
-    states: queue.Queue = queue.Queue(maxsize=QUEUE_TICKS)
-    lock = threading.Lock()
-    gait = [GaitParams()]
-    last_k = [-1]
-    dropped = [0]
+class MonitorNode:
+    """Scores every state in order; publishes ELBO samples, events and the override."""
 
-    def on_state(state: RobotState, _key: str) -> None:
-        with lock:
-            if state.k <= last_k[0]:
-                raise MessageError(f"state for tick {state.k} after tick {last_k[0]} "
-                                 "(repeated or out of order)")
-            last_k[0] = state.k
+    def __init__(self, runtime: ServiceRuntime, core: MonitorCore) -> None:
+        self.runtime = runtime
+        self.core = core
+        keys = runtime.keys
+        self._states: queue.Queue = queue.Queue(maxsize=QUEUE_TICKS)
+        self._lock = threading.Lock()
+        self._gait = GaitParams()
+        self._last_k = -1
+        self._dropped = 0
+        self._elbo_pub = runtime.publisher(keys.elbo, express=True, drop=True)
+        self._event_pub = runtime.publisher(keys.event, express=False)
+        self._override_pub = runtime.publisher(keys.override, express=True)
+        runtime.subscribe(keys.state, RobotState, self._on_state)
+        runtime.subscribe(keys.gait, GaitParams, self._on_gait)
+        runtime.subscribe(keys.reset, Reset, self._on_reset)
+        initial = runtime.query(keys.gait, GaitParams)
+        if initial is not None:
+            self._on_gait(initial, keys.gait)
+
+    # ------------------------------------------------------------------ Zenoh threads
+    def _on_state(self, state: RobotState, _key: str) -> None:
+        with self._lock:
+            if state.k <= self._last_k:
+                raise MessageError(f"state for tick {state.k} after tick {self._last_k} "
+                                   "(repeated or out of order)")
+            self._last_k = state.k
+        self._enqueue(state)
+
+    def _on_gait(self, gait: GaitParams, _key: str) -> None:
+        with self._lock:
+            self._gait = gait
+
+    def _on_reset(self, _msg: Reset, _key: str) -> None:
+        with self._lock:
+            self._last_k = -1  # a reset may restart the tick count
+        self._enqueue(_RESET)  # if the queue is full, the history is dropped at the gap anyway
+
+    def _enqueue(self, item: object) -> None:
         try:
-            states.put_nowait(state)
+            self._states.put_nowait(item)
         except queue.Full:
-            dropped[0] += 1
+            with self._lock:
+                self._dropped += 1
 
-    def on_gait(new: GaitParams, _key: str) -> None:
-        with lock:
-            gait[0] = new
-
-    def on_reset(_msg: Reset, _key: str) -> None:
-        with lock:
-            last_k[0] = -1  # a reset may restart the tick count
-        try:
-            states.put_nowait(_RESET)
-        except queue.Full:  # the history is dropped anyway at the gap this overrun makes
-            dropped[0] += 1
-
-    elbo_pub = runtime.publisher(keys.elbo, express=True, drop=True)
-    event_pub = runtime.publisher(keys.event, express=False)
-    override_pub = runtime.publisher(keys.override, express=True)
-    runtime.subscribe(keys.state, RobotState, on_state)
-    runtime.subscribe(keys.gait, GaitParams, on_gait)
-    runtime.subscribe(keys.reset, Reset, on_reset)
-    initial = runtime.query(runtime.keys.gait, GaitParams)
-    if initial is not None:
-        on_gait(initial, keys.gait)
-    runtime.mode = "respond" if core.config.respond else "detect"
-    log.info("monitor: threshold %.3f (%s), %s", core.threshold, core.threshold_source,
-             runtime.mode)
-    runtime.ready()
-    while runtime.running:
-        try:
-            item = states.get(timeout=0.1)
-        except queue.Empty:
-            continue
-        if item is _RESET:
-            core.reset()
-            continue
-        t0 = time.perf_counter()
-        with lock:
-            current_gait = gait[0]
-        try:
-            out = core.step(item, current_gait)
-        except ValueError as exc:
-            runtime.reject(keys.state, str(exc))
-            continue
-        if out.elbo is not None:
-            elbo_pub.put(out.elbo)
-        if out.event is not None:
-            event_pub.put(out.event)
-            log.info("disturbance %s at tick %d (ELBO %.1f)", out.event.kind, out.event.k,
-                     out.event.elbo)
-        if out.override is not None:
-            override_pub.put(out.override)
-        if dropped[0]:
-            runtime.report_error(keys.state, f"monitor behind: {dropped[0]} states dropped")
-            dropped[0] = 0
-        runtime.timer.record(time.perf_counter() - t0)
+    # ------------------------------------------------------------------ loop thread
+    def run(self) -> None:
+        """Serve until stopped."""
+        runtime, core, keys = self.runtime, self.core, self.runtime.keys
+        runtime.mode = "respond" if core.config.respond else "detect"
+        log.info("monitor: threshold %.3f (%s), %s", core.threshold, core.threshold_source,
+                 runtime.mode)
+        runtime.ready()
+        while runtime.running:
+            try:
+                item = self._states.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if item is _RESET:
+                core.reset()
+                continue
+            t0 = time.perf_counter()
+            with self._lock:
+                gait = self._gait
+            try:
+                out = core.step(item, gait)
+            except ValueError as exc:
+                runtime.reject(keys.state, str(exc))
+                continue
+            if out.elbo is not None:
+                self._elbo_pub.put(out.elbo)
+            if out.event is not None:
+                self._event_pub.put(out.event)
+                log.info("disturbance %s at tick %d (ELBO %.1f)", out.event.kind, out.event.k,
+                         out.event.elbo)
+            if out.override is not None:
+                self._override_pub.put(out.override)
+            with self._lock:
+                dropped, self._dropped = self._dropped, 0
+            if dropped:
+                runtime.report_error(keys.state, f"monitor behind: {dropped} states dropped")
+            runtime.timer.record(time.perf_counter() - t0)
 
 
 def main(robot: str, config: MonitorConfig | None = None) -> None:
     core = MonitorCore(config or MonitorConfig(), robot)
     with ServiceRuntime("monitor", robot) as runtime:
-        run_monitor(runtime, core)
+        MonitorNode(runtime, core).run()

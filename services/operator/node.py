@@ -41,58 +41,66 @@ class OperatorClock:
         return time.monotonic() - self._started if robot is None else robot
 
 
-def run_operator(runtime: ServiceRuntime, core: OperatorCore | None = None) -> None:
-    """Serve until stopped. A late joiner gets the effective gait with one query."""
-    core = core or OperatorCore()
-    keys = runtime.keys
-    gait_pub = runtime.publisher(keys.gait, express=False)
-    lock = threading.Lock()
-    clock = OperatorClock()
+class OperatorNode:
+    """Serves the effective gait: requests and overrides in, the gait out on every change."""
 
-    def on_request(payload: bytes, _key: str) -> None:
-        with lock:
-            core.apply_request(payload)
+    def __init__(self, runtime: ServiceRuntime, core: OperatorCore | None = None) -> None:
+        self.runtime = runtime
+        self.core = core or OperatorCore()
+        self.clock = OperatorClock()
+        self._lock = threading.Lock()
+        keys = runtime.keys
+        self._gait_pub = runtime.publisher(keys.gait, express=False)
+        runtime.subscribe(keys.gait_set, None, self._on_request)
+        runtime.subscribe(keys.override, GaitOverride, self._on_override)
+        runtime.subscribe(keys.state, RobotState, self._on_state)
+        self._queryable = runtime.session.declare_queryable(keys.gait, self._on_query)
 
-    def on_override(override: GaitOverride, _key: str) -> None:
-        with lock:
-            core.apply_override(override, clock.now_s())
+    # ------------------------------------------------------------------ Zenoh threads
+    def _on_request(self, payload: bytes, _key: str) -> None:
+        with self._lock:
+            self.core.apply_request(payload)
 
-    def on_state(state: RobotState, _key: str) -> None:
-        with lock:
-            clock.on_state(float(state.t))
+    def _on_override(self, override: GaitOverride, _key: str) -> None:
+        with self._lock:
+            self.core.apply_override(override, self.clock.now_s())
 
-    def on_query(query: zenoh.Query) -> None:
-        with lock:
-            payload = encode(core.gait)
-        query.reply(keys.gait, payload)
+    def _on_state(self, state: RobotState, _key: str) -> None:
+        with self._lock:
+            self.clock.on_state(float(state.t))
 
-    runtime.subscribe(keys.gait_set, None, on_request)
-    runtime.subscribe(keys.override, GaitOverride, on_override)
-    runtime.subscribe(keys.state, RobotState, on_state)
-    queryable = runtime.session.declare_queryable(keys.gait, on_query)
-    runtime.mode = "serving"
-    gait_pub.put(core.gait)
-    runtime.ready()
-    next_update = time.monotonic()
-    with lock:
-        last_s = clock.now_s()
-    try:
-        while runtime.running:
-            next_update += UPDATE_PERIOD_S
-            runtime.stop_event.wait(max(0.0, next_update - time.monotonic()))
-            t0 = time.perf_counter()
-            with lock:
-                now_s = clock.now_s()
-                # A sim that started after the operator: robot time replaces wall time.
-                dt_s = max(0.0, now_s - last_s)
-                last_s = now_s
-                changed = core.tick(now_s, dt_s)
-                gait = core.gait
-            if changed:
-                gait_pub.put(gait)
-            runtime.timer.record(time.perf_counter() - t0)
-    finally:
-        queryable.undeclare()
+    def _on_query(self, query: zenoh.Query) -> None:
+        with self._lock:
+            payload = encode(self.core.gait)
+        query.reply(self.runtime.keys.gait, payload)
+
+    # ------------------------------------------------------------------ loop thread
+    def run(self) -> None:
+        """Serve until stopped. A late joiner gets the effective gait with one query."""
+        runtime = self.runtime
+        runtime.mode = "serving"
+        self._gait_pub.put(self.core.gait)
+        runtime.ready()
+        next_update = time.monotonic()
+        with self._lock:
+            last_s = self.clock.now_s()
+        try:
+            while runtime.running:
+                next_update += UPDATE_PERIOD_S
+                runtime.stop_event.wait(max(0.0, next_update - time.monotonic()))
+                t0 = time.perf_counter()
+                with self._lock:
+                    now_s = self.clock.now_s()
+                    # A sim that started after the operator: robot time replaces wall time.
+                    dt_s = max(0.0, now_s - last_s)
+                    last_s = now_s
+                    changed = self.core.tick(now_s, dt_s)
+                    gait = self.core.gait
+                if changed:
+                    self._gait_pub.put(gait)
+                runtime.timer.record(time.perf_counter() - t0)
+        finally:
+            self._queryable.undeclare()
 
 
 def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,
@@ -104,4 +112,4 @@ def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,
     else:
         log.info("gait envelope: %s", envelope.source)
     with ServiceRuntime("operator", robot) as runtime:
-        run_operator(runtime, OperatorCore(envelope=envelope))
+        OperatorNode(runtime, OperatorCore(envelope=envelope)).run()

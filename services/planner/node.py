@@ -68,66 +68,78 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
 
-def run_planner(runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None:
-    keys = runtime.keys
-    states: Mailbox[RobotState] = Mailbox()
-    gait_lock = threading.Lock()
-    planner_lock = threading.Lock()  # observe (Zenoh thread) vs plan (loop thread)
-    gait = [GaitParams()]
-    resets = ResetWatch()
+class PlannerNode:
+    """One plan per state from the plan source; every state observed in order."""
 
-    def on_state(state: RobotState, _key: str) -> None:
-        with planner_lock:
-            if resets.due(state):
-                parts.reset()
+    def __init__(self, runtime: ServiceRuntime, parts: PlannerParts, mode: str) -> None:
+        self.runtime = runtime
+        self.parts = parts
+        self.mode = mode
+        keys = runtime.keys
+        self._states: Mailbox[RobotState] = Mailbox()
+        self._gait_lock = threading.Lock()
+        self._planner_lock = threading.Lock()  # observe (Zenoh thread) vs plan (loop thread)
+        self._gait = GaitParams()
+        self._resets = ResetWatch()
+        self._plan_seq = 0
+        self._plan_pub = runtime.publisher(keys.plan, express=True)
+        self._latent_pub = (None if parts.latent is None else
+                            runtime.publisher(keys.latent, drop=True))
+        runtime.subscribe(keys.state, RobotState, self._on_state)
+        runtime.subscribe(keys.gait, GaitParams, self._on_gait)
+        runtime.subscribe(keys.reset, Reset, self._on_reset)
+        initial = runtime.query(keys.gait, GaitParams)
+        if initial is not None:
+            self._on_gait(initial, keys.gait)
+
+    # ------------------------------------------------------------------ Zenoh threads
+    def _on_state(self, state: RobotState, _key: str) -> None:
+        with self._planner_lock:
+            if self._resets.due(state):
+                self.parts.reset()
                 log.info("sim reset seen at tick %d: planner reset", state.k)
-            if parts.observe is not None:
-                parts.observe(state)
-        states.put(state)
+            if self.parts.observe is not None:
+                self.parts.observe(state)
+        self._states.put(state)
 
-    def on_reset(reset: Reset, _key: str) -> None:
-        with planner_lock:
-            resets.request(reset)
+    def _on_reset(self, reset: Reset, _key: str) -> None:
+        with self._planner_lock:
+            self._resets.request(reset)
 
-    def on_gait(new: GaitParams, _key: str) -> None:
-        with gait_lock:
-            gait[0] = new
+    def _on_gait(self, gait: GaitParams, _key: str) -> None:
+        with self._gait_lock:
+            self._gait = gait
 
-    plan_pub = runtime.publisher(keys.plan, express=True)
-    latent_pub = None if parts.latent is None else runtime.publisher(keys.latent, drop=True)
-    runtime.subscribe(keys.state, RobotState, on_state)
-    runtime.subscribe(keys.gait, GaitParams, on_gait)
-    runtime.subscribe(keys.reset, Reset, on_reset)
-    initial = runtime.query(runtime.keys.gait, GaitParams)
-    if initial is not None:
-        on_gait(initial, keys.gait)
-    runtime.mode = mode
-    runtime.ready()
-    plan_seq = 0
-    while runtime.running:
-        state = states.take(timeout_s=0.1)
-        if state is None:
-            continue
-        t0 = time.perf_counter()
-        with gait_lock:
-            current_gait = gait[0]
-        with planner_lock:
-            if resets.stale(state):  # taken before the reset it predates took effect
+    # ------------------------------------------------------------------ loop thread
+    def run(self) -> None:
+        """Serve until stopped."""
+        runtime = self.runtime
+        runtime.mode = self.mode
+        runtime.ready()
+        while runtime.running:
+            state = self._states.take(timeout_s=0.1)
+            if state is None:
                 continue
-            plan = parts.plan(state, current_gait)
-            # One sequence per sender: it must not restart when the VAE planner's warm-up stand
-            # plans give way to its own (the log and its readers count gaps by it).
-            plan_seq += 1
-            plan = dataclasses.replace(plan, seq=plan_seq)
-            latent = None if parts.latent is None else parts.latent(plan.seq)
-        plan_pub.put(plan)
-        if latent is not None:
-            latent_pub.put(latent)
-        runtime.timer.record(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            with self._gait_lock:
+                gait = self._gait
+            with self._planner_lock:
+                if self._resets.stale(state):  # taken before the reset it predates took effect
+                    continue
+                plan = self.parts.plan(state, gait)
+                # One sequence per sender: it must not restart when the VAE planner's warm-up
+                # stand plans give way to its own (the log and its readers count gaps by it).
+                self._plan_seq += 1
+                plan = dataclasses.replace(plan, seq=self._plan_seq)
+                latent = None if self.parts.latent is None else self.parts.latent(plan.seq)
+            self._plan_pub.put(plan)
+            if latent is not None:
+                self._latent_pub.put(latent)
+            runtime.timer.record(time.perf_counter() - t0)
 
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
          model_path: str | None = None, recipe: str = "quadrature") -> None:
     parts = make_planner(mode, robot, stand_config, model_path, recipe)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
-        run_planner(runtime, parts, mode)
+        PlannerNode(runtime, parts, mode).run()

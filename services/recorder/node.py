@@ -33,58 +33,67 @@ def run_file_name(robot: str, now: datetime | None = None) -> str:
     return f"{robot}_{now.strftime('%Y%m%dT%H%M%S')}_{now.microsecond:06d}.mcap"
 
 
-def run_recorder(runtime: ServiceRuntime, out_dir: Path, file_name: str | None = None) -> Path:
-    """Record until the runtime is told to stop; returns the finished file's path."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / (file_name or run_file_name(runtime.keys.robot))
-    writer = McapLogWriter(path, runtime.keys.robot)
-    spool = WireSpool(spool_path(path))
-    subscriber, inbox = subscribe_inbox(runtime.session, runtime.keys.all)
-    to_convert: queue.SimpleQueue[Received | None] = queue.SimpleQueue()
-    converter = threading.Thread(target=_convert, args=(runtime, writer, to_convert),
-                                 name="log form", daemon=True)
-    converter.start()
-    runtime.mode = "recording"
-    runtime.ready()
-    log.info("recording %s to %s (spool %s)", runtime.keys.all, path, spool.path)
-    last_flush = time.monotonic()
+class RecorderNode:
+    """Every message into one MCAP file: spooled as received, converted by a second thread."""
 
-    def drain(block_s: float) -> None:
-        nonlocal last_flush
+    def __init__(self, runtime: ServiceRuntime, out_dir: Path,
+                 file_name: str | None = None) -> None:
+        self.runtime = runtime
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.path = out_dir / (file_name or run_file_name(runtime.keys.robot))
+        self._writer = McapLogWriter(self.path, runtime.keys.robot)
+        self._spool = WireSpool(spool_path(self.path))
+        self._subscriber, self._inbox = subscribe_inbox(runtime.session, runtime.keys.all)
+        self._to_convert: queue.SimpleQueue[Received | None] = queue.SimpleQueue()
+        self._converter = threading.Thread(target=_convert,
+                                           args=(runtime, self._writer, self._to_convert),
+                                           name="log form", daemon=True)
+        self._last_flush = time.monotonic()
+
+    def _drain(self, block_s: float) -> None:
+        """Spool what has arrived (waiting up to ``block_s`` for the first) and queue it for
+        the log form."""
         try:
-            item = inbox.get(timeout=block_s)
+            item = self._inbox.get(timeout=block_s)
         except queue.Empty:
             item = None
         while item is not None:
             t0 = time.perf_counter()
-            spool.write(*item)
-            runtime.timer.record(time.perf_counter() - t0)
-            runtime.counters.add("msgs_in")
-            to_convert.put(item)
+            self._spool.write(*item)
+            self.runtime.timer.record(time.perf_counter() - t0)
+            self.runtime.counters.add("msgs_in")
+            self._to_convert.put(item)
             try:
-                item = inbox.get_nowait()
+                item = self._inbox.get_nowait()
             except queue.Empty:
                 item = None
-        if time.monotonic() - last_flush > FLUSH_PERIOD_S:
-            spool.flush()
-            last_flush = time.monotonic()
+        if time.monotonic() - self._last_flush > FLUSH_PERIOD_S:
+            self._spool.flush()
+            self._last_flush = time.monotonic()
 
-    try:
-        while runtime.running:
-            drain(0.05)
-    finally:
-        subscriber.undeclare()
-        drain(0.0)
-        spool.close()
-        to_convert.put(None)
-        converter.join()
-        writer.close()
-        spool.path.unlink(missing_ok=True)
-        log.info("wrote %d records of %d received messages to %s", writer.message_count,
-                 writer.received_count, path)
-        print(f"recorded {writer.received_count} messages ({writer.message_count} records) "
-              f"to {path}", flush=True)
-    return path
+    def run(self) -> Path:
+        """Record until the runtime is told to stop; returns the finished file's path."""
+        runtime, writer = self.runtime, self._writer
+        self._converter.start()
+        runtime.mode = "recording"
+        runtime.ready()
+        log.info("recording %s to %s (spool %s)", runtime.keys.all, self.path, self._spool.path)
+        try:
+            while runtime.running:
+                self._drain(0.05)
+        finally:
+            self._subscriber.undeclare()
+            self._drain(0.0)
+            self._spool.close()
+            self._to_convert.put(None)
+            self._converter.join()
+            writer.close()
+            self._spool.path.unlink(missing_ok=True)
+            log.info("wrote %d records of %d received messages to %s", writer.message_count,
+                     writer.received_count, self.path)
+            print(f"recorded {writer.received_count} messages ({writer.message_count} records) "
+                  f"to {self.path}", flush=True)
+        return self.path
 
 
 def _convert(runtime: ServiceRuntime, writer: McapLogWriter,
@@ -108,7 +117,7 @@ def _convert(runtime: ServiceRuntime, writer: McapLogWriter,
 
 def main(robot: str, out_dir: Path, file_name: str | None = None) -> None:
     with ServiceRuntime("recorder", robot, priority="background") as runtime:
-        run_recorder(runtime, out_dir, file_name)
+        RecorderNode(runtime, out_dir, file_name).run()
 
 
 

@@ -17,27 +17,38 @@ from vaeloco.shared.runtime import ServiceRuntime
 log = logging.getLogger("vaeloco.scenario")
 
 
-def run_scenario(runtime: ServiceRuntime, steps: list[ScenarioStep]) -> None:
-    core = ScenarioCore(steps)
-    states: Mailbox[RobotState] = Mailbox()
-    request_pub = runtime.session.declare_publisher(runtime.keys.gait_set)
-    runtime.subscribe(runtime.keys.state, RobotState, lambda state, _key: states.put(state))
-    runtime.mode = "waiting"
-    runtime.ready()
-    try:
-        while runtime.running and not core.done:
-            state = states.take(timeout_s=0.1)
-            if state is None:
-                continue
-            runtime.mode = "running"
-            for step in core.due(state.t):
-                log.info("t = %.2f s: gait request %s", state.t, step.request)
-                request_pub.put(json.dumps(step.request).encode())
-        runtime.mode = "done"
-    finally:
-        request_pub.undeclare()
+class ScenarioNode:
+    """Sends each step when the robot time of the newest state reaches it."""
+
+    def __init__(self, runtime: ServiceRuntime, steps: list[ScenarioStep]) -> None:
+        self.runtime = runtime
+        self.core = ScenarioCore(steps)
+        self._states: Mailbox[RobotState] = Mailbox()
+        self._request_pub = runtime.session.declare_publisher(runtime.keys.gait_set)
+        runtime.subscribe(runtime.keys.state, RobotState, self._on_state)
+
+    def _on_state(self, state: RobotState, _key: str) -> None:
+        self._states.put(state)
+
+    def run(self) -> None:
+        """Until the scenario is done (or the service is stopped)."""
+        runtime, core = self.runtime, self.core
+        runtime.mode = "waiting"
+        runtime.ready()
+        try:
+            while runtime.running and not core.done:
+                state = self._states.take(timeout_s=0.1)
+                if state is None:
+                    continue
+                runtime.mode = "running"
+                for step in core.due(state.t):
+                    log.info("t = %.2f s: gait request %s", state.t, step.request)
+                    self._request_pub.put(json.dumps(step.request).encode())
+            runtime.mode = "done"
+        finally:
+            self._request_pub.undeclare()
 
 
 def main(robot: str, steps: list[ScenarioStep]) -> None:
     with ServiceRuntime("scenario", robot) as runtime:
-        run_scenario(runtime, steps)
+        ScenarioNode(runtime, steps).run()
