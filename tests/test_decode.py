@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.test_train import TINY, synthetic_dataset
+from tests.test_train import synthetic_dataset, tiny
 from vaeloco.decode import contact_timing, decode_open_loop
 from vaeloco.model_info import model_info
 from vaeloco.shared.model_paths import MODELS_DIR
@@ -23,8 +23,8 @@ DATA_SWING_S = 0.5  # the expert dataset's swing (paper §IV-A)
 def tiny_model(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("decode")
     data = synthetic_dataset(root / "data", episodes=3, seconds=4.0)
-    return train(data, root / "tiny", steps=150, eval_every=150, checkpoint_every=150,
-                 work_dir=root / "work", progress=False, **TINY)
+    return train(data, root / "tiny", tiny(steps=150, eval_every=150, checkpoint_every=150),
+                 work_dir=root / "work", progress=False)
 
 
 def test_decode_runs_and_plots(tiny_model: Path, tmp_path) -> None:

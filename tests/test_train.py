@@ -10,11 +10,17 @@ import pytest
 import torch
 
 from tests.shared.test_features import synthetic_trot_episode
+from vaeloco.shared.vae import VaeConfig
 from vaeloco.shared.vae_model import load_model
-from vaeloco.train import load_state, refresh_latent, split_names, train
+from vaeloco.train import TrainConfig, load_state, refresh_latent, split_names, train
 from vaeloco.training_curve import plot_curves
 
-TINY = {"latent": 4, "width": 32, "n_states": 8, "stride": 2, "batch": 64}
+TINY_NET = VaeConfig(latent=4, width=32, n_states=8, stride=2)
+
+
+def tiny(**fields) -> TrainConfig:
+    """A few hundred steps of a tiny network on the synthetic data."""
+    return TrainConfig(model=TINY_NET, batch=64, **fields)
 
 
 def synthetic_dataset(folder: Path, episodes: int = 4, seconds: float = 5.0) -> Path:
@@ -47,8 +53,8 @@ def test_split_every_tenth_episode_held_out() -> None:
 
 def test_tiny_model_learns_and_writes_metrics_card_checkpoint(dataset: Path, tmp_path) -> None:
     out = tmp_path / "tiny"
-    path = train(dataset, out, steps=400, eval_every=100, checkpoint_every=200, seed=0,
-                 work_dir=tmp_path / "work", progress=False, **TINY)
+    path = train(dataset, out, tiny(steps=400, eval_every=100, checkpoint_every=200, seed=0),
+                 work_dir=tmp_path / "work", progress=False)
     metrics = read_metrics(out)
     assert [m["step"] for m in metrics] == [100, 200, 300, 400]
     for key in ("train_total", "train_mse", "train_kl", "train_bce", "val_mse", "val_kl",
@@ -70,10 +76,14 @@ def test_tiny_model_learns_and_writes_metrics_card_checkpoint(dataset: Path, tmp
 
 
 def test_resume_continues_step_count_and_rng(dataset: Path, tmp_path) -> None:
-    common = dict(eval_every=50, checkpoint_every=50, seed=3, progress=False, **TINY)
-    straight = train(dataset, tmp_path / "a", steps=100, work_dir=tmp_path / "wa", **common)
-    train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", **common)
-    resumed = train(dataset, tmp_path / "b", steps=100, work_dir=tmp_path / "wb", **common)
+    def steps(n: int) -> TrainConfig:
+        return tiny(steps=n, eval_every=50, checkpoint_every=50, seed=3)
+
+    straight = train(dataset, tmp_path / "a", steps(100), work_dir=tmp_path / "wa",
+                     progress=False)
+    train(dataset, tmp_path / "b", steps(50), work_dir=tmp_path / "wb", progress=False)
+    resumed = train(dataset, tmp_path / "b", steps(100), work_dir=tmp_path / "wb",
+                    progress=False)
     assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50, 100]
     state = load_state(tmp_path / "wb" / "state.pt.xz")
     assert state["step"] == 100
@@ -81,14 +91,15 @@ def test_resume_continues_step_count_and_rng(dataset: Path, tmp_path) -> None:
     for key in a:  # same sample order, noise and optimiser state as an uninterrupted run
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
     # no resume: starts again from step 0
-    train(dataset, tmp_path / "b", steps=50, work_dir=tmp_path / "wb", resume=False, **common)
+    train(dataset, tmp_path / "b", steps(50), work_dir=tmp_path / "wb", resume=False,
+          progress=False)
     assert [m["step"] for m in read_metrics(tmp_path / "b")] == [50]
 
 
 def test_state_lives_with_the_run_and_milestones_are_kept(dataset: Path, tmp_path) -> None:
     out = tmp_path / "run"
-    train(dataset, out, steps=150, eval_every=50, checkpoint_every=100, milestones=(50,),
-          seed=1, progress=False, **TINY)
+    train(dataset, out, tiny(steps=150, eval_every=50, checkpoint_every=100, milestones=(50,),
+                             seed=1), progress=False)
     state = load_state(out / "state.pt.xz")  # beside the model by default
     assert state["step"] == 150 and state["contact_target"] == "measured"
     kept = out / "milestones" / "step_0000050"

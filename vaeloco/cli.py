@@ -489,12 +489,15 @@ def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride:
           seed: int, no_resume: bool, device: str) -> None:
     """Train (or resume) the VAE on an expert dataset; OUT holds the model, its card, metrics,
     the resumable state and the milestones (20k, 100k, 300k, 1e6 steps)."""
+    from vaeloco.shared.vae import VaeConfig
+    from vaeloco.train import TrainConfig
     from vaeloco.train import train as train_vae
 
-    path = train_vae(data, out, latent=latent, width=width, n_states=n_states, stride=stride,
-                     steps=steps, batch=batch, detach_bce=detach_bce,
-                     contact_target=contact_target, checkpoint_every=checkpoint_every,
-                     threads=threads, seed=seed, resume=not no_resume, device=device)
+    config = TrainConfig(model=VaeConfig(latent=latent, width=width, n_states=n_states,
+                                         stride=stride, detach_bce=detach_bce),
+                         steps=steps, batch=batch, seed=seed, contact_target=contact_target,
+                         checkpoint_every=checkpoint_every, device=device, threads=threads)
+    path = train_vae(data, out, config, resume=not no_resume)
     click.echo(f"model: {path}")
 
 

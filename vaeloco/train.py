@@ -265,25 +265,38 @@ def write_card(out: Path, card: dict[str, Any]) -> None:
     (out / "card.md").write_text("\n".join(lines))
 
 
-def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_states: int = 80,
-          stride: int = 2, steps: int = PAPER_STEPS, batch: int = 256, lr: float = 1e-3,
-          beta: float = 1.0, gamma: float = 0.5, detach_bce: bool = False,
-          mse_reduction: str = "row", bce_reduction: str = "sum", seed: int = 0,
-          resume: bool = True, eval_every: int = 1000, checkpoint_every: int = 5000,
-          contact_target: str = "measured", grad_clip: float | None = 100.0,
-          device: str = "auto", threads: int | None = 1,
-          work_dir: Path | None = None, name: str | None = None,
-          milestones: tuple[int, ...] = MILESTONES, progress: bool = True) -> Path:
+@dataclass(frozen=True)
+class TrainConfig:
+    """How a run trains; the network's shape and loss weights are its :class:`VaeConfig`."""
+
+    model: VaeConfig = VaeConfig()  # §IV-B: latent 125, width 256, beta 1, gamma 0.5
+    steps: int = PAPER_STEPS  # the total: a resumed run continues from its saved step up to it
+    batch: int = 256
+    lr: float = 1e-3
+    seed: int = 0
+    contact_target: str = "measured"  # the BCE target: measured contacts (§III) or "planned"
+    # Gradient-norm clipping (ours, a guard against rare spikes; None = off).
+    grad_clip: float | None = 100.0
+    eval_every: int = 1000  # steps between held-out evaluations (metrics.jsonl)
+    checkpoint_every: int = 5000  # steps between checkpoints of the model and the state
+    milestones: tuple[int, ...] = MILESTONES  # checkpoints also kept in out/milestones/step_N
+    device: str = "auto"  # auto, cpu or cuda
+    threads: int | None = 1  # torch CPU threads (1: one core, so training runs beside the robot)
+
+
+def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume: bool = True,
+          work_dir: Path | None = None, name: str | None = None, progress: bool = True) -> Path:
     """Train (or resume) a VAE; returns the path of the shipped checkpoint ``out/model.pt``.
 
-    ``steps`` is the total: a resumed run continues from its saved step up to it.
-    ``work_dir``: where the resumable state lives (default ``out``).
-    ``threads``: torch CPU threads (1: one core, so training can run beside the robot).
-    ``milestones``: steps whose checkpoint is also kept in ``out/milestones/step_<N>/``.
-    ``grad_clip``: gradient-norm clipping (ours, a guard against rare spikes; None = off). An
-    evaluation whose held-out loss is not finite or over 100 x the best one stops the run before
-    it overwrites the last good checkpoint.
+    ``work_dir``: where the resumable state lives (default ``out``). A resumed run keeps the
+    network configuration and BCE target it started with. An evaluation whose held-out loss is
+    not finite or over 100 x the best one stops the run before it overwrites the last good
+    checkpoint.
     """
+    steps, batch, lr, seed = config.steps, config.batch, config.lr, config.seed
+    contact_target, grad_clip = config.contact_target, config.grad_clip
+    eval_every, checkpoint_every = config.eval_every, config.checkpoint_every
+    milestones, device, threads = config.milestones, config.device, config.threads
     if threads is not None:
         torch.set_num_threads(threads)
     data, out = Path(data), Path(out)
@@ -293,13 +306,11 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
     work_dir.mkdir(parents=True, exist_ok=True)
     state_path = work_dir / STATE_NAME
     dev = pick_device(device)
-    config = VaeConfig(latent=latent, width=width, n_states=n_states, stride=stride, beta=beta,
-                       gamma=gamma, detach_bce=detach_bce, mse_reduction=mse_reduction,
-                       bce_reduction=bce_reduction)
+    net_config = config.model
     anchor = AnchorConfig()
     state = load_state(state_path) if resume and state_path.exists() else None
     if state is not None:
-        config = VaeConfig.from_dict(state["config"])
+        net_config = VaeConfig.from_dict(state["config"])
         anchor = AnchorConfig(**state["anchor"])
         contact_target = state["contact_target"]
 
@@ -326,7 +337,7 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         raise ValueError("need at least two usable episodes (one held out)")
 
     torch.manual_seed(seed)
-    net = VaeNet(config).to(dev)
+    net = VaeNet(net_config).to(dev)
     optimizer = torch.optim.Adam(net.parameters(), lr=lr)
     sample_gen = torch.Generator().manual_seed(seed)
     noise_gen = torch.Generator(device=dev).manual_seed(seed + 1)
@@ -338,8 +349,8 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         noise_gen.set_state(state["noise_gen"])
         step, wall_s = int(state["step"]), float(state["wall_s"])
 
-    train_set = WindowSampler([episodes[n] for n in train_names], stats, config, dev)
-    val_set = WindowSampler([episodes[n] for n in val_names], stats, config, dev)
+    train_set = WindowSampler([episodes[n] for n in train_names], stats, net_config, dev)
+    val_set = WindowSampler([episodes[n] for n in val_names], stats, net_config, dev)
     val_gen = torch.Generator().manual_seed(12345)
     val_pick = torch.randperm(len(val_set), generator=val_gen)[:VAL_WINDOWS]
     val_rows = val_set.valid[val_pick.to(val_set.valid.device)]
@@ -360,14 +371,15 @@ def train(data: Path, out: Path, *, latent: int = 125, width: int = 256, n_state
         metrics_path.write_text("".join(line + "\n" for line in kept))
 
     def save(final: bool, train_avg: dict[str, float], val: dict[str, float]) -> None:
-        save_state({"config": config.to_dict(), "anchor": anchor.__dict__, "net": net.state_dict(),
-                    "optimizer": optimizer.state_dict(), "sample_gen": sample_gen.get_state(),
+        save_state({"config": net_config.to_dict(), "anchor": anchor.__dict__,
+                    "net": net.state_dict(), "optimizer": optimizer.state_dict(),
+                    "sample_gen": sample_gen.get_state(),
                     "noise_gen": noise_gen.get_state(), "step": step, "wall_s": wall_s,
                     "val_names": val_names, "train_names": train_names,
                     "stats_mean": stats.mean.tolist(), "stats_std": stats.std.tolist(),
                     "contact_target": contact_target, "seed": seed}, state_path)
         info, nominal_window = discover_latent(net, longest_val, stats)
-        card = {"name": name, "config": config.to_dict(), "data": data_info, "steps": step,
+        card = {"name": name, "config": net_config.to_dict(), "data": data_info, "steps": step,
                 "target_steps": steps, "final": final, "batch": batch, "lr": lr, "seed": seed,
                 "wall_s": wall_s, "step_time_ms": 1e3 * wall_s / max(step, 1),
                 "device": str(dev) if dev.type == "cuda" else f"cpu ({threads} thread)",
