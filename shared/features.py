@@ -113,33 +113,39 @@ class AnchorTracker:
 
 
 def state_rows(arrays: Mapping[str, np.ndarray], anchor_pos_world: np.ndarray,
-               anchor_yaw_rad: np.ndarray, torque_limit: float) -> np.ndarray:
-    """Feature rows (T, 60) from (T, ...) state arrays and each row's anchor (T, 3), (T,)."""
+               anchor_yaw_rad: np.ndarray, torque_limit: float,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """Feature rows (T, 60) from (T, ...) state arrays and each row's anchor (T, 3), (T,).
+
+    ``out``: a (T, 60) float array to fill (the run-time buffer passes its own row, so one
+    state costs no allocation beyond a few temporaries)."""
     q = np.asarray(arrays["q"], dtype=float)
     rows = q.shape[0]
-    contact = np.asarray(arrays["contact"], dtype=float)
+    x = np.empty((rows, STATE_DIM)) if out is None else out
+    x[:, FEATURE_SLICES["q"]] = q
+    x[:, FEATURE_SLICES["ee"]] = arrays["foot_pos_base"]
+    np.divide(arrays["tau"], torque_limit, out=x[:, FEATURE_SLICES["tau"]])
     rpy = roll_pitch_yaw(arrays["base_quat_world"])
-    yaw = rpy[:, 2]
-    cos_y, sin_y = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    yaw = rpy[:, 2:3]
+    cos_y, sin_y = np.cos(yaw), np.sin(yaw)
     force_world = np.asarray(arrays["foot_force_world"], dtype=float).reshape(rows, 4, 3)
-    force_heading = np.stack([cos_y * force_world[..., 0] + sin_y * force_world[..., 1],
-                              -sin_y * force_world[..., 0] + cos_y * force_world[..., 1],
-                              force_world[..., 2]], axis=-1)
-    force_heading = force_heading * (contact > 0.5)[..., None]
+    in_contact = np.asarray(arrays["contact"], dtype=float) > 0.5
+    force_heading = x[:, FEATURE_SLICES["lambda"]].reshape(rows, 4, 3)
+    force_heading[..., 0] = cos_y * force_world[..., 0] + sin_y * force_world[..., 1]
+    force_heading[..., 1] = cos_y * force_world[..., 1] - sin_y * force_world[..., 0]
+    force_heading[..., 2] = force_world[..., 2]
+    force_heading *= in_contact[..., None]
+    x[:, FEATURE_SLICES["cdot"]] = arrays["base_twist_base"]
     delta_world = np.asarray(arrays["base_pos_world"], dtype=float) - anchor_pos_world
-    cos_a, sin_a = np.cos(anchor_yaw_rad), np.sin(anchor_yaw_rad)
-    dc = np.stack([cos_a * delta_world[:, 0] + sin_a * delta_world[:, 1],
-                   -sin_a * delta_world[:, 0] + cos_a * delta_world[:, 1],
-                   delta_world[:, 2], rpy[:, 0], rpy[:, 1], wrap_angle(yaw - anchor_yaw_rad)],
-                  axis=-1)
-    return np.concatenate([
-        q,
-        np.asarray(arrays["foot_pos_base"], dtype=float),
-        np.asarray(arrays["tau"], dtype=float) / torque_limit,
-        force_heading.reshape(rows, 12),
-        np.asarray(arrays["base_twist_base"], dtype=float),
-        dc,
-    ], axis=1)
+    anchor_yaw = np.asarray(anchor_yaw_rad, dtype=float)
+    cos_a, sin_a = np.cos(anchor_yaw), np.sin(anchor_yaw)
+    dc = x[:, FEATURE_SLICES["dc"]]
+    dc[:, 0] = cos_a * delta_world[:, 0] + sin_a * delta_world[:, 1]
+    dc[:, 1] = cos_a * delta_world[:, 1] - sin_a * delta_world[:, 0]
+    dc[:, 2] = delta_world[:, 2]
+    dc[:, 3:5] = rpy[:, :2]
+    dc[:, 5] = wrap_angle(rpy[:, 2] - anchor_yaw)
+    return x
 
 
 def episode_features(arrays: Mapping[str, np.ndarray], torque_limit: float,
@@ -223,11 +229,11 @@ class FeatureBuffer:
         if self._tracker.update(arrays["contact"][0]):
             self._anchor_pos_world = arrays["base_pos_world"][0].copy()
             self._anchor_yaw_rad = float(roll_pitch_yaw(arrays["base_quat_world"])[0, 2])
-        row = state_rows(arrays, self._anchor_pos_world[None],
-                         np.array([self._anchor_yaw_rad]), self.torque_limit)[0]
-        self._rows[self._count % self.capacity] = row
+        slot = self._count % self.capacity
+        state_rows(arrays, self._anchor_pos_world[None], np.array([self._anchor_yaw_rad]),
+                   self.torque_limit, out=self._rows[slot:slot + 1])
         self._count += 1
-        return row
+        return self._rows[slot]
 
     def latest(self, rows: int = 1) -> np.ndarray:
         """The last ``rows`` feature rows at 400 Hz (oldest first)."""

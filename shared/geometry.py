@@ -46,12 +46,14 @@ def yaw_of(rot_world_base: np.ndarray) -> float:
 def roll_pitch_yaw(quat_wxyz: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) [rad] of (..., 4) quaternions w x y z -> (..., 3)."""
     q = np.asarray(quat_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
+    q = q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    rpy = np.empty(q.shape[:-1] + (3,))
+    rpy[..., 0] = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    # (minimum/maximum: np.clip's overhead is most of a call on one quaternion)
+    rpy[..., 1] = np.arcsin(np.minimum(1.0, np.maximum(-1.0, 2.0 * (w * y - z * x))))
+    rpy[..., 2] = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return rpy
 
 
 def quat_from_roll_pitch_yaw(roll: np.ndarray, pitch: np.ndarray,

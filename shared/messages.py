@@ -214,7 +214,8 @@ class PlannerLatent(Message):
     z_encoded: np.ndarray = _array(ANY)  # the encoder's posterior mean of the window, unwritten
 
 
-# A push of 500 N for 0.5 s (250 N·s) already throws a 30 kg robot across the floor.
+# The contract's bounds: what a push may say. What the sim accepts without a fall test is far
+# less (services/sim/push_limits.py: the pushes the robot was measured to survive).
 MAX_PUSH_FORCE_N = 500.0
 MAX_PUSH_DURATION_S = 2.0
 
@@ -224,8 +225,12 @@ class Push(Message):
     """A constant force on the base's centre of mass (world frame) for a duration."""
 
     SCHEMA: ClassVar[str] = "vaeloco.Push"
+    VERSION: ClassVar[int] = 2  # 2: fall_test
     force_world: np.ndarray = _array(3, low=-MAX_PUSH_FORCE_N, high=MAX_PUSH_FORCE_N)  # N
     duration_s: float = _float(TICK_S, MAX_PUSH_DURATION_S)  # at least one control tick
+    # True: apply it even beyond the survivable limits (the robot may fall); False: the sim
+    # refuses a push larger than the robot was measured to survive.
+    fall_test: bool = _bool(default=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -410,6 +415,76 @@ def _check_header(obj: Any, cls: type[Message] | None) -> type[Message]:
     return cls
 
 
+@dataclass(frozen=True)
+class _WireArray:
+    """An array field as the fast path checks it."""
+
+    name: str
+    spec: FieldSpec
+    dims: list[int] | None  # the wire shape it must have; None: a dim is ANY (the horizon)
+    nbytes: int  # the data's length for fixed dims
+    bounded: bool  # has a finite low or high
+
+
+def _wire_array(name: str, spec: FieldSpec) -> _WireArray:
+    fixed = ANY not in spec.shape
+    return _WireArray(name, spec, list(spec.shape) if fixed else None,
+                      8 * math.prod(spec.shape) if fixed else -1,
+                      spec.low != -math.inf or spec.high != math.inf)
+
+
+_WIRE_ARRAYS: dict[type, tuple[_WireArray, ...]] = {
+    cls: tuple(_wire_array(name, spec) for name, spec in specs.items() if spec.kind == "array")
+    for cls, specs in _FIELD_SPECS.items()
+}
+
+
+def _decode_wire_arrays(cls: type[Message], obj: dict[str, Any]) -> dict[str, np.ndarray] | None:
+    """Every array field of a well-formed wire map in one pass (the common case: float64 maps
+    of the right shape, finite and in range): their bytes joined, one NaN/inf reduction over all
+    of them, each array a view of that buffer. None at the first thing that is not so; the
+    per-field path then finds and names it."""
+    fields = _WIRE_ARRAYS[cls]
+    if not fields:
+        return {}
+    chunks, shapes = [], []
+    for wire in fields:
+        raw = obj[wire.name]
+        if type(raw) is not dict or len(raw) != 3 or raw.get("dtype") != ARRAY_DTYPE:
+            return None
+        shape, data = raw.get("shape"), raw.get("data")
+        if type(data) is not bytes:
+            return None
+        if wire.dims is not None:  # equal values: reshaped to the spec's own ints below
+            if shape != wire.dims or len(data) != wire.nbytes:
+                return None
+            shape = wire.spec.shape
+        else:
+            if type(shape) is not list or len(shape) != len(wire.spec.shape):
+                return None
+            for got, want in zip(shape, wire.spec.shape, strict=True):
+                if type(got) is not int or got <= 0 or (want != ANY and got != want):
+                    return None
+            if len(data) != 8 * math.prod(shape):
+                return None
+        chunks.append(data)
+        shapes.append(shape)
+    values = np.frombuffer(b"".join(chunks), dtype=np.float64)
+    if not math.isfinite(values.sum()) and not np.isfinite(values).all():
+        return None
+    arrays, offset = {}, 0
+    for wire, shape, data in zip(fields, shapes, chunks, strict=True):
+        end = offset + len(data) // 8
+        array = values[offset:end]
+        offset = end
+        if len(shape) > 1:
+            array = array.reshape(shape)
+        if wire.bounded and (array.min() < wire.spec.low or array.max() > wire.spec.high):
+            return None
+        arrays[wire.name] = array
+    return arrays
+
+
 def from_map(obj: Any, cls: type[M] | None = None) -> M:
     """Validate a decoded map against its contract and build the message."""
     cls = _check_header(obj, cls)
@@ -421,7 +496,12 @@ def from_map(obj: Any, cls: type[M] | None = None) -> M:
     missing = set(specs) - names
     if missing:
         raise MessageError(f"{cls.SCHEMA}: missing fields {sorted(missing)}")
-    values = {name: _decode_value(name, specs[name], obj[name]) for name in specs}
+    arrays = _decode_wire_arrays(cls, obj)
+    if arrays is None:  # something is wrong or unusual (lists, NaN, range): field by field
+        values = {name: _decode_value(name, specs[name], obj[name]) for name in specs}
+    else:
+        values = {name: arrays[name] if name in arrays else
+                  _decode_value(name, specs[name], obj[name]) for name in specs}
     return cls(**values)
 
 

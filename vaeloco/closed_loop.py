@@ -97,10 +97,11 @@ class ClosedLoop:
         operator.target = dataclasses.replace(operator.target, vx=float(vx), vy=float(vy),
                                               wz=float(wz))
 
-    def push(self, force_world: np.ndarray, duration_s: float) -> None:
-        """A constant force [N, world frame] on the base from the next step on."""
+    def push(self, force_world: np.ndarray, duration_s: float, fall_test: bool = False) -> None:
+        """A constant force [N, world frame] on the base from the next step on; beyond the
+        robot's survivable push limits only as a ``fall_test`` (else MessageError)."""
         self.sim.push(Push(force_world=np.asarray(force_world, dtype=float),
-                           duration_s=duration_s))
+                           duration_s=duration_s, fall_test=fall_test))
 
     def fall_reason(self) -> str | None:
         return fall_reason(self.sim)

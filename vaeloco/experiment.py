@@ -71,7 +71,8 @@ def push_trial(force_n: float, swing_s: float | None = None, respond: bool = Fal
     for i in range(end_tick):
         if i == push_tick and force_n > 0.0:
             onset_k = loop.state.k  # the force acts from this state's tick on
-            loop.push(force_n * np.asarray(direction, dtype=float), PUSH_DURATION_S)
+            loop.push(force_n * np.asarray(direction, dtype=float), PUSH_DURATION_S,
+                      fall_test=True)  # the sweep looks for the largest survived
         record = loop.step()
         sample, event = record.monitor.sample, record.monitor.event
         after = onset_k is not None or i >= push_tick

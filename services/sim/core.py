@@ -12,6 +12,7 @@ import numpy as np
 
 from vaeloco.services.sim.drives import DriveConfig, DriveMode, DriveSupervisor
 from vaeloco.services.sim.mujoco_robot import MujocoRobot
+from vaeloco.services.sim.push_limits import PushLimits, push_limits
 from vaeloco.services.sim.robot_interface import RobotBackend
 from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.messages import JointCommand, Push, Reset, RobotState
@@ -28,6 +29,8 @@ class SimConfig:
     seed: int = 0
     init_joint_noise_rad: float = 0.0  # std of a random offset of the initial joint angles
     drives: DriveConfig = field(default_factory=DriveConfig)
+    # What a push may be without fall_test; None: the robot's measured limits.
+    push_limits: PushLimits | None = None
 
     def make_backend(self) -> MujocoRobot:
         return MujocoRobot(self.robot, control_dt_s=1.0 / self.control_rate_hz,
@@ -43,6 +46,7 @@ class SimCore:
         self.config = config or SimConfig()
         self.backend = backend or self.config.make_backend()
         self.drives = DriveSupervisor(self.backend.q_stand, self.config.drives)
+        self.push_limits = self.config.push_limits or push_limits(self.config.robot)
         self.k = 0
         self._seq = 0
         self._last_command_k = -1
@@ -66,7 +70,13 @@ class SimCore:
     def last_command_k(self) -> int:
         return self._last_command_k
 
+    def check_push(self, push: Push) -> None:
+        """Raise MessageError for a push beyond the survivable limits that is no fall test."""
+        self.push_limits.check(push)
+
     def push(self, push: Push) -> None:
+        """Apply a push from the next step on (refused as :meth:`check_push` says)."""
+        self.check_push(push)
         self.backend.push(np.asarray(push.force_world), push.duration_s)
 
     def reset(self, reset: Reset) -> None:

@@ -74,6 +74,8 @@ class SimNode:
             self._lock.notify_all()
 
     def _on_event(self, msg: Push | Reset, _key: str) -> None:
+        if isinstance(msg, Push):
+            self.core.check_push(msg)  # refused here, so the rejection reaches its sender
         with self._lock:
             self._pending.append(msg)
 
@@ -90,7 +92,8 @@ class SimNode:
         for msg in pending:
             if isinstance(msg, Push):
                 self.core.push(msg)
-                log.info("push %s N for %.3f s", list(msg.force_world), msg.duration_s)
+                log.info("push %s N for %.3f s%s", list(msg.force_world), msg.duration_s,
+                         " (fall test)" if msg.fall_test else "")
             else:
                 self.core.reset(msg)
                 log.info("reset to (%.2f, %.2f) yaw %.2f", msg.x_m, msg.y_m, msg.yaw_rad)

@@ -43,7 +43,7 @@ def push_run(force_n: float, respond: bool, push_at_s: float, after_s: float,
     fell = None
     for i in range(ticks_in(push_at_s + after_s)):
         if i == ticks_in(push_at_s):
-            loop.push(np.array([0.0, force_n, 0.0]), PUSH_DURATION_S)
+            loop.push(np.array([0.0, force_n, 0.0]), PUSH_DURATION_S, fall_test=True)
         tick = loop.step()
         encoded = loop.planner.last_z_encoded
         trace["t_s"].append(float(tick.state.t))

@@ -5,7 +5,7 @@ import pytest
 
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.sim.drives import DriveConfig, DriveMode
-from vaeloco.shared.messages import JointCommand, Push, Reset
+from vaeloco.shared.messages import JointCommand, MessageError, Push, Reset
 from vaeloco.shared.robots import ROBOT_NAMES, get_robot
 
 G = 9.81
@@ -49,6 +49,29 @@ def test_push_changes_momentum_by_its_impulse(robot):
     assert np.linalg.norm(push_impulse - expected) < 0.1 * np.linalg.norm(expected)
     # ...and the robot really moved sideways.
     assert states[-1].base_twist_base[1] > 0.02
+
+
+@pytest.mark.parametrize("robot", ROBOT_NAMES)
+def test_a_push_beyond_the_survivable_limits_needs_a_fall_test(robot):
+    core = SimCore(SimConfig(robot=robot))
+    run(core, 0.5)
+    limits = core.push_limits
+    too_long = Push(force_world=np.array([0.0, limits.horizontal_force_max_n, 0.0]),
+                    duration_s=2.0)
+    too_strong = Push(force_world=np.array([limits.horizontal_force_max_n + 10.0, 0.0, 0.0]),
+                      duration_s=0.05)
+    too_heavy = Push(force_world=np.array([0.0, 0.0, -limits.down_force_max_n - 10.0]),
+                     duration_s=0.5)
+    p_before = core.backend.linear_momentum_world()
+    for push in (too_long, too_strong, too_heavy):
+        with pytest.raises(MessageError, match="fall_test"):
+            core.push(push)
+    states = run(core, 0.2)
+    assert abs(states[-1].base_twist_base[:2]).max() < 0.02  # nothing was applied
+    assert np.linalg.norm(core.backend.linear_momentum_world() - p_before) < 1.0
+    core.push(Push(force_world=too_long.force_world, duration_s=0.2, fall_test=True))
+    states = run(core, 0.2)
+    assert states[-1].base_twist_base[1] > 0.05  # as a fall test it is applied
 
 
 def test_lockstep_runs_are_bit_for_bit_repeatable():
@@ -132,7 +155,7 @@ def test_drive_torques_never_exceed_the_robot_limit(robot):
 
 def test_reset_returns_to_the_nominal_stance_in_freeze():
     core = SimCore()
-    core.push(Push(force_world=np.array([200.0, 0.0, 0.0]), duration_s=0.3))
+    core.push(Push(force_world=np.array([200.0, 0.0, 0.0]), duration_s=0.3, fall_test=True))
     run(core, 1.0)
     core.reset(Reset(x_m=1.0, y_m=-2.0, yaw_rad=0.5))
     assert core.mode is DriveMode.FREEZE
