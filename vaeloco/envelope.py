@@ -35,6 +35,13 @@ class CornerRunConfig:
     nominal_s: float = 1.5  # trotting at the nominal gait before the corner's request
     hold_s: float = 3.0  # at the corner, after the operator's ramps have reached it
     seed: int = 0
+    # The trot before the corner: the paper's operating cadence (swing 0.25 s, §V) for the
+    # quadrature recipe; the dataset's (0.5 s, §IV-A) for the paper's, which walks only there.
+    nominal_swing_s: float | None = None
+
+    def nominal(self, amplitude: float) -> GaitParams:
+        swing_s = self.nominal_swing_s or (0.5 if self.recipe == "paper" else 0.25)
+        return dataclasses.replace(default_gait("vae", amplitude), swing_s=swing_s)
 
 
 @dataclass
@@ -61,7 +68,7 @@ def walk_corner(config: CornerRunConfig, corner: GaitParams) -> CornerResult:
                       model_path=config.model_path, recipe=config.recipe,
                       monitor=MonitorConfig(respond=False))  # as vaeloco up
     loop = walk_loop(dataclasses.replace(walk, gait=GaitParams(amplitude=0.0)))
-    nominal = default_gait("vae", loop.planner.latent.drive_amplitude)
+    nominal = config.nominal(loop.planner.latent.drive_amplitude)
     lowest = float(loop.state.base_pos_world[2])
     twists: list[np.ndarray] = []
     t_request = config.stand_s + config.nominal_s
@@ -100,8 +107,7 @@ def _walk_corner_job(args: tuple[CornerRunConfig, dict]) -> CornerResult:
 def measure(envelope: GaitEnvelope, config: CornerRunConfig, workers: int = 1,
             progress: bool = True) -> list[CornerResult]:
     """Walk every corner of ``envelope``; results in the order of :meth:`GaitEnvelope.corners`."""
-    nominal = GaitParams(swing_s=0.25, stance_s=0.075, amplitude=0.0)
-    jobs = [(config, _fields(corner)) for corner in envelope.corners(nominal)]
+    jobs = [(config, _fields(corner)) for corner in envelope.corners(config.nominal(0.0))]
     bar = tqdm(total=len(jobs), unit="corner", desc="envelope", disable=not progress,
                dynamic_ncols=True)
     results: list[CornerResult] = []

@@ -134,3 +134,28 @@ def push_latent_command(model_path: Path, force_n: float, quick: bool, out_dir: 
                    f"swing down to {run['min_swing_s']:g} s; "
                    + ("fell" if run["fell"] else "stood"))
     click.echo(f"figure and numbers in {out_dir}")
+
+
+@paper.command("transfer")
+@click.option("--seconds", type=click.FloatRange(4.0, 600.0), default=48.0, show_default=True,
+              help="Robot seconds per run (the demo square walks 47.7 s).")
+@click.option("--quick", is_flag=True, help="8 s runs (CI).")
+@out_option("paper/transfer")
+def transfer_command(seconds: float, quick: bool, out_dir: Path) -> None:
+    """ANYmal C with the B model: KL and reconstruction U tests, in real time and in lockstep,
+    every run recorded (§V-I)."""
+    from vaeloco.paper import transfer as tr
+
+    try:
+        result = tr.transfer(8.0 if quick else seconds, out_dir)
+    except (RuntimeError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    tr.write(result, out_dir)
+    for name, run in result["runs"].items():
+        click.echo(f"{name}: {run['samples']} samples, KL median {run['kl_median']:.2f}, "
+                   f"reconstruction {run['recon_median']:.1f}, deadline misses "
+                   f"{run['deadline_misses']} / {run['ticks']} ({run['miss_percent']:.2f} %)")
+    for mode, test in result["mann_whitney_u"].items():
+        click.echo(f"{mode}: KL U = {test['kl']['U']:.3g}, p = {test['kl']['p']:.2g}; "
+                   f"reconstruction U = {test['recon']['U']:.3g}, p = {test['recon']['p']:.2g}")
+    click.echo(f"figure, numbers and the recorded runs in {out_dir}")

@@ -10,13 +10,15 @@ from typing import Any
 
 def write_results(out_dir: Path, name: str, result: dict[str, Any],
                   plot: Callable[[dict[str, Any], Path], None],
-                  drop_from_runs: str | None = None) -> Path:
+                  drop_from_runs: str | tuple[str, ...] = ()) -> Path:
     """``<name>.png`` (drawn by ``plot``) and ``<name>.json`` in ``out_dir``; ``drop_from_runs``
-    names a bulky per-run entry (raw samples, traces) the figure needs but the JSON does not."""
+    names the bulky per-run entries (raw samples, traces) the figure needs but the JSON does
+    not."""
     out_dir.mkdir(parents=True, exist_ok=True)
     plot(result, out_dir / f"{name}.png")
-    if drop_from_runs is not None:
-        result = {**result, "runs": {run: {k: v for k, v in values.items() if k != drop_from_runs}
+    drop = (drop_from_runs,) if isinstance(drop_from_runs, str) else drop_from_runs
+    if drop:
+        result = {**result, "runs": {run: {k: v for k, v in values.items() if k not in drop}
                                      for run, values in result["runs"].items()}}
     (out_dir / f"{name}.json").write_text(json.dumps(result, indent=1))
     return out_dir

@@ -8,6 +8,7 @@ each (12 commands), which keeps this file near 4 min of lockstep on one core.
 
 from __future__ import annotations
 
+import multiprocessing as mp
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,19 +78,37 @@ WALK_B_FAST_S = 60.0
 WALK_C_S = 60.0
 
 
-@pytest.fixture(scope="module")
-def walk_b() -> Run:
-    return run("anymal_b", WALK_B_S, seed=7)
+# The three walks are independent: they run side by side in two worker processes (the suite
+# itself uses one core), each exactly as it would alone.
+WALKS = {"walk_b": (("anymal_b", WALK_B_S, 7), {}),
+         "walk_b_fast": (("anymal_b", WALK_B_FAST_S, 8), {"swing_s": 0.3, "stance_s": 0.05}),
+         "walk_c": (("anymal_c", WALK_C_S, 9), {})}
+
+
+def _walk(name: str) -> Run:
+    args, kwargs = WALKS[name]
+    return run(*args, **kwargs)
 
 
 @pytest.fixture(scope="module")
-def walk_b_fast() -> Run:
-    return run("anymal_b", WALK_B_FAST_S, seed=8, swing_s=0.3, stance_s=0.05)
+def walks() -> dict[str, Run]:
+    with mp.get_context("spawn").Pool(2) as pool:
+        return dict(zip(WALKS, pool.map(_walk, WALKS), strict=True))
 
 
 @pytest.fixture(scope="module")
-def walk_c() -> Run:
-    return run("anymal_c", WALK_C_S, seed=9)
+def walk_b(walks) -> Run:
+    return walks["walk_b"]
+
+
+@pytest.fixture(scope="module")
+def walk_b_fast(walks) -> Run:
+    return walks["walk_b_fast"]
+
+
+@pytest.fixture(scope="module")
+def walk_c(walks) -> Run:
+    return walks["walk_c"]
 
 
 RUNS = ("walk_b", "walk_b_fast", "walk_c")

@@ -7,6 +7,8 @@ RobotState: no fall in 60 s at each cadence (swing 0.25 and 0.15 s), diagonal tr
 
 from __future__ import annotations
 
+import multiprocessing as mp
+
 import numpy as np
 import pytest
 
@@ -19,8 +21,11 @@ WALK_S = 60.0
 SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
 
 
-@pytest.mark.parametrize("swing_s", [0.25, 0.15])
-def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float) -> None:
+SWINGS_S = (0.25, 0.15)
+
+
+def walk(swing_s: float) -> dict:
+    """60 s of ANYmal C at ``swing_s`` with the B model: contacts and heights, or the fall."""
     loop = vae_loop("anymal_c")
     assert "anymal_b" in str(loop.planner.config.model_path)
     loop.request(swing_s=swing_s, stance_s=0.075, amplitude=loop.planner.latent.drive_amplitude)
@@ -30,8 +35,24 @@ def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float) -> None:
         contact.append(state.contact)
         height.append(state.base_pos_world[2])
         fell = loop.fall_reason()
-        assert fell is None, f"{fell} at t = {loop.state.t:.2f} s"
-    contact = np.array(contact)[round(SETTLE_S / DT_S):]
+        if fell is not None:
+            return {"fell": f"{fell} at t = {loop.state.t:.2f} s"}
+    return {"fell": None, "contact": np.array(contact), "height": np.array(height)}
+
+
+@pytest.fixture(scope="module")
+def walks() -> dict[float, dict]:
+    """Both cadences side by side in two worker processes (the suite itself uses one core)."""
+    with mp.get_context("spawn").Pool(2) as pool:
+        return dict(zip(SWINGS_S, pool.map(walk, SWINGS_S), strict=True))
+
+
+@pytest.mark.parametrize("swing_s", SWINGS_S)
+def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float, walks) -> None:
+    result = walks[swing_s]
+    assert result["fell"] is None, result["fell"]
+    height = result["height"]
+    contact = result["contact"][round(SETTLE_S / DT_S):]
     swings = gait_metrics.swing_durations_s(contact, DT_S)
     pair_a = (contact[:, 0] > 0.5) == (contact[:, 3] > 0.5)
     print(f"ANYmal C, B model, swing {swing_s} s: measured median {np.median(swings):.4f} s "
