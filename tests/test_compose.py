@@ -61,9 +61,7 @@ def test_each_container_runs_the_same_cli_command(service):
     assert command[:5] == ["vaeloco", "run", service, "--robot", "anymal_b"]
     assert options(command[5:]) == options(launcher_args()[service])
     # The CLI parses it exactly as `vaeloco run` does for the launcher (no unknown options).
-    ctx = main.make_context("vaeloco", command[1:2], resilient_parsing=False)
-    run = main.get_command(ctx, "run")
-    run.make_context("run", command[2:], parent=ctx)
+    parse_run(command[2:])
     assert spec["environment"]["VAELOCO_ZENOH_CONNECT"] == "tcp/router:7447"
     assert spec["environment"]["VAELOCO_ZENOH_MODE"] == "client"
 
@@ -93,10 +91,25 @@ def test_every_container_logs_in_and_the_router_enforces_the_acl(tmp_path):
     assert offline["local-foxglove"]["environment"]["VAELOCO_CREDENTIALS"] == "/credentials"
 
 
-def test_a_wrong_command_would_be_caught():
+def parse_run(argv: list[str]) -> click.Context:
+    """Parse ``vaeloco run <service> <options>`` down to the service's own options."""
     ctx = main.make_context("vaeloco", ["run"])
+    run = main.get_command(ctx, "run")
+    run_ctx = run.make_context("run", list(argv), parent=ctx)
+    service = run.get_command(run_ctx, argv[0])
+    if service is None:
+        raise click.UsageError(f"no service {argv[0]!r}")
+    return service.make_context(argv[0], list(argv[1:]), parent=run_ctx)
+
+
+def test_a_wrong_command_would_be_caught():
     with pytest.raises(click.UsageError):
-        main.get_command(ctx, "run").make_context("run", ["sim", "--no-such-flag"], parent=ctx)
+        parse_run(["sim", "--no-such-flag"])
+    with pytest.raises(click.UsageError):  # an option of another service
+        parse_run(["sim", "--planner-mode", "vae"])
+    with pytest.raises(click.UsageError):
+        parse_run(["simulator"])
+    assert parse_run(["planner", "--planner-mode", "vae"]).params["planner_mode"] == "vae"
 
 
 def test_image_dependencies_are_the_projects_with_torchs_cpu_pin():
