@@ -1,5 +1,6 @@
 """Where each service's CPU goes inside the running loop: ``bench.loop``'s real-time walk with
-py-spy sampling every process at once (native frames, without pausing them).
+py-spy sampling every process at once, native frames included (py-spy pauses a process for
+each native sample, so the loop's own numbers in this run are worse than ``bench.loop``'s).
 
     python -m bench.profile_loop [--seconds 20] [--profile-s 10] [--top 12]
 
@@ -63,7 +64,7 @@ def main() -> None:
             for name, pid in pids.items():
                 spies[name] = subprocess.Popen(
                     [PY_SPY, "record", "-p", str(pid), "-d", f"{args.profile_s:g}", "-r", "100",
-                     "--native", "--nonblocking", "-f", "raw", "-o", str(out_dir / f"{name}.txt")],
+                     "--native", "-f", "raw", "-o", str(out_dir / f"{name}.txt")],
                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         threading.Thread(target=run, daemon=True).start()
 

@@ -1,5 +1,6 @@
 """The machine's own floor for a 400 Hz loop: a process that does nothing but sleep to each
-tick's deadline (as the sim does, SCHED_FIFO where allowed) and measures how late it wakes.
+tick's deadline and measures how late it wakes. It runs SCHED_FIFO above every service (so the
+services cannot delay it: what it sees is the machine's and the hypervisor's own jitter).
 
 Run beside the stack (``bench.loop`` starts it for the same seconds), its late wake-ups are what
 no code change in the services can remove: a tick woken more than ``--late-ms`` after its
@@ -18,7 +19,8 @@ import time
 import numpy as np
 
 from vaeloco.shared.clock import TICK_S
-from vaeloco.shared.runtime import REALTIME_PRIORITY
+
+FLOOR_PRIORITY = 90  # above every service's SCHED_FIFO priority (shared.runtime)
 
 
 def sleep_floor(seconds: float, late_ms: float = 1.0, realtime: bool = True) -> dict:
@@ -26,7 +28,7 @@ def sleep_floor(seconds: float, late_ms: float = 1.0, realtime: bool = True) -> 
     scheduling = "normal"
     if realtime and hasattr(os, "sched_setscheduler"):
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FLOOR_PRIORITY))
             scheduling = "SCHED_FIFO"
         except PermissionError:
             pass

@@ -17,6 +17,7 @@ error key as an internal error with its traceback, and the subscriber goes on.
 from __future__ import annotations
 
 import collections
+import gc
 import logging
 import os
 import signal
@@ -84,7 +85,14 @@ REALTIME_PRIORITY = 50  # SCHED_FIFO priority of a control-loop service without 
 # so the planner is off it in real time): the sim (the clock) preempts the WBC, the WBC the
 # planner, and all three preempt every normal process.
 REALTIME_PRIORITIES = {"sim": 60, "wbc": 55, "planner": 50}
-BACKGROUND_NICE = 10  # the recorder yields the CPU to the control loop
+BACKGROUND_NICE = 10  # background work (the log form, the live view) yields the CPU to the loop
+
+
+def freeze_startup_heap() -> None:
+    """Collect the start-up garbage once, then move every live object to the collector's
+    permanent generation (``gc.freeze``): later collections traverse only what the loop makes."""
+    gc.collect()
+    gc.freeze()
 
 
 def set_scheduling(priority: str, realtime_priority: int = REALTIME_PRIORITY) -> str:
@@ -142,8 +150,13 @@ class ServiceRuntime:
 
     def ready(self) -> None:
         """Declare the liveliness token: call once the service's subscriptions are in place, so
-        that whoever waits for the token (the launcher, a test) can rely on being heard."""
+        that whoever waits for the token (the launcher, a test) can rely on being heard.
+
+        The start-up heap (the models, the robot, Zenoh, torch: ~265k objects in the planner)
+        is frozen out of the cyclic garbage collector first: a full collection over it takes
+        ~100 ms, 40 ticks of the control loop, and none of it is garbage."""
         if self._token is None:
+            freeze_startup_heap()
             self._token = self.session.liveliness().declare_token(self.keys.alive(self.service))
 
     # ----------------------------------------------------------------------------------------
