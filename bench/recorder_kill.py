@@ -5,17 +5,22 @@ control on), the recorder killed with SIGKILL ``--kill-after`` seconds after the
 "running", ``vaeloco log recover`` on its file, then the receive time of the last recorded state
 against the moment of the kill, and the states missing inside the recovered span.
 
-    python -m bench.recorder_kill [--kill-after 60] [--runs 1]
+    python -m bench.recorder_kill [--kill-after 60] [--runs 1] [--busy 0]
+
+``--busy N`` adds N busy-looping processes at normal priority for the whole run (a loaded
+machine: the recorder's spool must keep up anyway).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import os
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -35,8 +40,9 @@ def one_run(kill_after_s: float, out_dir: Path) -> dict:
     duration_s = kill_after_s + 15.0
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     up = subprocess.Popen([sys.executable, "-m", "vaeloco.cli", "up", "--duration",
-                           f"{duration_s:g}", "--record", str(out_dir)], stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True, env=env)
+                           f"{duration_s:g}", "--record", str(out_dir), "--port", "0"],
+                          stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
     try:
         running_at = None
         for line in up.stdout:
@@ -45,6 +51,8 @@ def one_run(kill_after_s: float, out_dir: Path) -> dict:
                 break
         if running_at is None:
             raise RuntimeError("vaeloco up never said running")
+        # keep reading: a full pipe would block every service that logs to it
+        threading.Thread(target=collections.deque, args=(up.stdout, 0), daemon=True).start()
         recorders = child_pids(up.pid)
         if len(recorders) != 1:
             raise RuntimeError(f"expected one recorder process, found {recorders}")
@@ -55,8 +63,9 @@ def one_run(kill_after_s: float, out_dir: Path) -> dict:
         up.send_signal(signal.SIGINT)
         try:
             up.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            up.kill()
+        except subprocess.TimeoutExpired:  # the launcher and every service it started
+            os.killpg(up.pid, signal.SIGKILL)
+            up.wait()
     killed = sorted(p for p in out_dir.glob("*.mcap") if "_restart" not in p.name)[0]
     fixed = out_dir / "recovered.mcap"
     recovered = subprocess.run([sys.executable, "-m", "vaeloco.cli", "log", "recover",
@@ -75,16 +84,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kill-after", type=float, default=60.0)
     parser.add_argument("--runs", type=int, default=1)
+    parser.add_argument("--busy", type=int, default=0, help="busy-looping processes beside")
     args = parser.parse_args()
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            for _ in range(args.busy)]
     runs = []
-    for i in range(args.runs):
-        with tempfile.TemporaryDirectory(prefix="recorder_kill_") as tmp:
-            result = one_run(args.kill_after, Path(tmp))
-        runs.append(result)
-        print(f"run {i + 1}: lost {result['lost_s']:.2f} s after {result['kill_after_s']:g} s, "
-              f"{result['states']} states recovered, {result['missing_inside']} missing inside",
-              flush=True)
-    save("recorder_kill", {"runs": runs, "lost_s_max": max(r["lost_s"] for r in runs)})
+    try:
+        for i in range(args.runs):
+            with tempfile.TemporaryDirectory(prefix="recorder_kill_") as tmp:
+                result = one_run(args.kill_after, Path(tmp))
+            runs.append({**result, "busy_processes": args.busy})
+            print(f"run {i + 1}: lost {result['lost_s']:.2f} s after "
+                  f"{result['kill_after_s']:g} s, {result['states']} states recovered, "
+                  f"{result['missing_inside']} missing inside", flush=True)
+    finally:
+        for process in busy:
+            process.kill()
+    name = "recorder_kill" if args.busy == 0 else f"recorder_kill_busy{args.busy}"
+    save(name, {"runs": runs, "lost_s_max": max(r["lost_s"] for r in runs)})
 
 
 if __name__ == "__main__":

@@ -83,8 +83,10 @@ class Counters:
 REALTIME_PRIORITY = 50  # SCHED_FIFO priority of a control-loop service without its own below
 # Ours: the critical path of a tick is sim -> WBC -> sim (the WBC tracks the newest plan it has,
 # so the planner is off it in real time): the sim (the clock) preempts the WBC, the WBC the
-# planner, and all three preempt every normal process.
-REALTIME_PRIORITIES = {"sim": 60, "wbc": 55, "planner": 50}
+# planner, and all three preempt every normal process. The recorder's spool (≈ 10 µs a message)
+# runs below them and above everything else, so a busy machine cannot make a SIGKILL lose more
+# than its flush period; its log form is a normal background process.
+REALTIME_PRIORITIES = {"sim": 60, "wbc": 55, "planner": 50, "recorder": 20}
 BACKGROUND_NICE = 10  # background work (the log form, the live view) yields the CPU to the loop
 
 

@@ -11,6 +11,8 @@ spool into the log.
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from mcap.exceptions import McapError
@@ -20,7 +22,8 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 WIRE_ENCODING = "vaeloco-wire"
 SPOOL_SUFFIX = ".wire.mcap"
-# ≈ 0.1 s of the walking stack's traffic, ≈ 0.5 s of the sim's alone: what a SIGKILL can lose.
+# A chunk closes at this size or at the recorder's next flush (every 0.2 s), whichever is first:
+# a SIGKILL loses at most the chunk in progress.
 SPOOL_CHUNK_BYTES = 256 * 1024
 
 
@@ -53,11 +56,61 @@ class WireSpool:
         self._count += 1
 
     def flush(self) -> None:
-        self._stream.flush()
+        """Close the chunk in progress and hand everything to the OS: what a SIGKILL after
+        this call can lose is only what arrives later."""
+        self._writer.flush()
 
     def close(self) -> None:
         self._writer.finish()
         self._stream.close()
+
+
+class _GrowingFile:
+    """A file another process is still appending to, read as if it were whole: at its end a
+    read waits for more, until ``writer_alive()`` turns false (then the file has ended)."""
+
+    def __init__(self, path: Path, writer_alive: Callable[[], bool], poll_s: float) -> None:
+        self._file = open(path, "rb")  # noqa: SIM115 (closed in close())
+        self._writer_alive = writer_alive
+        self._poll_s = poll_s
+
+    def read(self, size: int = -1) -> bytes:
+        if size < 0:
+            raise ValueError("a growing file is read in sized pieces")
+        data = self._file.read(size)
+        while len(data) < size:
+            alive = self._writer_alive()  # asked before the read, so nothing written is missed
+            more = self._file.read(size - len(data))
+            data += more
+            if not more:
+                if not alive:
+                    return b""  # the writer died inside this record: it never ends
+                time.sleep(self._poll_s)
+        return data
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def follow(path: Path, writer_alive: Callable[[], bool],
+           poll_s: float = 0.05) -> Iterator[tuple[str, bytes, int, int]]:
+    """Every record of a spool as its writer adds them, as (key, payload, log time, publish
+    time): until the writer finishes the file (its footer), or dies (``writer_alive()`` false
+    and no more bytes; the chunk it was writing is lost)."""
+    stream = _GrowingFile(path, writer_alive, poll_s)
+    channels: dict[int, str] = {}
+    try:
+        for record in StreamReader(stream, skip_magic=False).records:  # type: ignore[arg-type]
+            if isinstance(record, Channel):
+                channels[record.id] = record.topic
+            elif isinstance(record, Message) and record.channel_id in channels:
+                yield (channels[record.channel_id], record.data, record.log_time,
+                       record.publish_time)
+    except (McapError, EOFError, ValueError, OSError):
+        if writer_alive():
+            raise
+    finally:
+        stream.close()
 
 
 def replay(path: Path) -> tuple[list[tuple[str, bytes, int, int]], bool, str]:

@@ -1,4 +1,5 @@
-"""A recorder killed with SIGKILL leaves a file that `vaeloco log recover` repairs."""
+"""A recorder killed with SIGKILL: its log form finishes the log by itself, and
+`vaeloco log recover` makes the same log from the spool."""
 
 import signal
 import subprocess
@@ -44,5 +45,25 @@ def test_killed_recorder_loses_at_most_the_last_second(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     ks = log.load(fixed)["sim/state"]["k"].tolist()
-    assert ks[0] == 0 and ks == list(range(ks[0], ks[-1] + 1))
+    assert ks == list(range(ks[0], ks[-1] + 1)), "states missing inside the recovered span"
+    # the sim's first states may go out before its session has learnt the recorder's
+    # subscription (a fresh process on a loaded machine): at most its first 0.1 s
+    assert ks[0] < 40, f"the log starts at tick {ks[0]}"
     assert k_at_kill - ks[-1] <= 400, f"lost {k_at_kill - ks[-1]} states (> 1 s)"
+    # the orphaned converter process reaches the end of the dead recorder's spool and closes
+    # the log: a finished file (MCAP magic at its end) with the same states
+    killed = tmp_path / "killed.mcap"
+    deadline = time.monotonic() + 60.0
+    while not _ends_with_magic(killed) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _ends_with_magic(killed), "the log form never finished the killed recorder's log"
+    assert log.load(killed)["sim/state"]["k"].tolist() == ks
+
+
+def _ends_with_magic(path) -> bool:
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        if f.tell() < 8:
+            return False
+        f.seek(-8, 2)
+        return f.read() == b"\x89MCAP0\r\n"

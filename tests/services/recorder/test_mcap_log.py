@@ -1,5 +1,7 @@
 """MCAP files: protobuf channels with their descriptors, nothing lost, repairable when killed."""
 
+import time
+
 import msgpack
 import numpy as np
 import pytest
@@ -222,13 +224,55 @@ def test_a_killed_recorders_spool_recovers_into_the_log_form(tmp_path):
 
     log_path = tmp_path / "killed.mcap"
     spool = WireSpool(spool_path(log_path))
-    for k in range(2000):  # 5 s of states, then the process dies: no close()
+    for k in range(2000):  # 5 s of states, flushed, then the process dies: no close()
         spool.write(KEY, encode(state(k)), 10**9 + k * 2_500_000)
     spool.write("vaeloco/anymal_b/operator/gait/set", b'{"vx": 0.2}', 10**10)
     spool.flush()
+    for k in range(2000, 2100):  # never flushed: lost with the process
+        spool.write(KEY, encode(state(k)), 10**9 + k * 2_500_000)
     report = recover(log_path, tmp_path / "fixed.mcap")  # finds the spool beside the log
     assert report.truncated and "spool" in report.reason
     run = log.load(tmp_path / "fixed.mcap")
-    ks = run["sim/state"]["k"].tolist()
-    assert ks == list(range(len(ks))) and 2000 - len(ks) < 400  # lost < 1 s: the last chunk
+    assert run["sim/state"]["k"].tolist() == list(range(2000))  # everything flushed, in order
+    assert run["operator/gait/set"]["vx"].tolist() == [0.2]
     assert run["sim/state"].schema == "vaeloco.RobotState"  # in the log form
+
+
+def _write_spool_in_a_thread(path, n: int, finish: bool):
+    import threading
+
+    from vaeloco.services.recorder.spool import WireSpool
+
+    spool = WireSpool(path)
+
+    def write() -> None:
+        for k in range(n):
+            spool.write(KEY, encode(state(k)), 10**9 + k * 2_500_000)
+            if k % 100 == 99:
+                spool.flush()
+                time.sleep(0.01)
+        if finish:
+            spool.close()
+
+    thread = threading.Thread(target=write)
+    thread.start()
+    return thread
+
+
+def test_a_spool_is_followed_while_it_is_written_until_its_end(tmp_path):
+    from vaeloco.services.recorder.spool import follow
+
+    path = tmp_path / "run.wire.mcap"
+    writer = _write_spool_in_a_thread(path, 1000, finish=True)
+    items = list(follow(path, writer_alive=lambda: True, poll_s=0.005))  # ends at the footer
+    writer.join()
+    assert [msgpack.unpackb(payload)["k"] for _, payload, *_ in items] == list(range(1000))
+
+
+def test_following_a_spool_ends_with_its_last_chunk_when_the_writer_dies(tmp_path):
+    from vaeloco.services.recorder.spool import follow
+
+    path = tmp_path / "run.wire.mcap"
+    writer = _write_spool_in_a_thread(path, 1050, finish=False)  # the last 50 never flushed
+    items = list(follow(path, writer_alive=writer.is_alive, poll_s=0.005))
+    assert [msgpack.unpackb(payload)["k"] for _, payload, *_ in items] == list(range(1000))
