@@ -89,6 +89,22 @@ class Keys:
     def alive(self, service: str) -> str:
         return self.of(service, "alive")
 
+    # lockstep (shared/lockstep.py)
+    def lockstep(self, service: str) -> str:
+        """Liveliness token: the sim runs in lockstep (``sim``), or a service takes part."""
+        return self.of(service, "lockstep")
+
+    @property
+    def lockstep_participants(self) -> str:
+        return f"{PREFIX}/{self.robot}/*/lockstep"
+
+    def tick_done(self, service: str) -> str:
+        return self.of(service, "tick")
+
+    @property
+    def ticks_done(self) -> str:
+        return f"{PREFIX}/{self.robot}/*/tick"
+
 
 def service_of(key: str) -> str | None:
     """The owner service named in a key, or None for a key outside the scheme."""

@@ -272,9 +272,18 @@ class Error(Message):
     reason: str = _str()
 
 
+@dataclass(frozen=True, eq=False)
+class TickDone(Message):
+    """Lockstep (``<service>/tick``): the sender has handled state k and sent everything it
+    decided from it, so the sim may step (``shared/lockstep.py``)."""
+
+    SCHEMA: ClassVar[str] = "vaeloco.TickDone"
+    k: int = _int(low=-1)  # -1: following the sim's lockstep, no state handled yet
+
+
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     RobotState, JointCommand, GaitParams, Plan, GaitOverride, Elbo, DisturbanceEvent, Push, Reset,
-    Stats, Error, PlannerLatent,
+    Stats, Error, PlannerLatent, TickDone,
 )
 SCHEMAS: dict[str, type[Message]] = {cls.SCHEMA: cls for cls in MESSAGE_TYPES}
 _FIELD_SPECS: dict[type, dict[str, FieldSpec]] = {

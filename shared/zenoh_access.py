@@ -8,9 +8,10 @@ applies one ACL (``access_control``, default deny) to every message that crosses
 * a key is put only by the service that owns it: ``sim/state`` by the sim, ``planner/plan`` and
   ``planner/latent`` by the planner, ``wbc/command`` by the WBC, ``operator/gait`` by the operator
   (which alone answers queries on it), ``monitor/elbo|event|override`` by the monitor, and
-  ``<service>/stats``, ``<service>/error`` and the ``<service>/alive`` token by that service;
+  ``<service>/stats``, ``<service>/error``, ``<service>/tick`` (lockstep) and the
+  ``<service>/alive`` and ``<service>/lockstep`` tokens by that service;
 * the user puts ``operator/gait/set``, ``sim/push`` and ``sim/reset``; the scenario (a scripted
-  user) ``operator/gait/set``;
+  user) ``operator/gait/set`` and ``sim/push``;
 * every identity may subscribe to and query every ``vaeloco/**`` key (reading changes nothing;
   the recorder and the live view read everything), and the router delivers to them;
 * everything else is denied, and a process without valid credentials cannot connect at all.
@@ -48,7 +49,7 @@ PUTS: dict[str, tuple[str, ...]] = {
     "wbc": ("wbc/command",),
     "operator": ("operator/gait",),
     "monitor": ("monitor/elbo", "monitor/event", "monitor/override"),
-    "scenario": ("operator/gait/set",),
+    "scenario": ("operator/gait/set", "sim/push"),
     USER: ("operator/gait/set", "sim/push", "sim/reset"),
 }
 QUERYABLES: dict[str, tuple[str, ...]] = {"operator": ("operator/gait",)}
@@ -75,13 +76,14 @@ def access_control() -> dict[str, Any]:
              _rule("deliver", "egress", DELIVERED_MESSAGES, everything)]
     subjects, policies = [], []
     for identity in IDENTITIES:
-        own = [] if identity == USER else [f"{identity}/stats", f"{identity}/error"]
+        own = ([] if identity == USER else
+               [f"{identity}/stats", f"{identity}/error", f"{identity}/tick"])
         identity_rules = ["read", "deliver", f"{identity}-put"]
         rules.append(_rule(f"{identity}-put", "ingress", ("put",),
                            [_key(t) for t in (*PUTS.get(identity, ()), *own)]))
         if identity != USER:
             rules.append(_rule(f"{identity}-alive", "ingress", ("liveliness_token",),
-                               [_key(f"{identity}/alive")]))
+                               [_key(f"{identity}/alive"), _key(f"{identity}/lockstep")]))
             identity_rules.append(f"{identity}-alive")
         if identity in QUERYABLES:
             rules.append(_rule(f"{identity}-queryable", "ingress", ("declare_queryable", "reply"),

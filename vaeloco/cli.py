@@ -8,13 +8,13 @@ from pathlib import Path
 
 import click
 
+from vaeloco.services.scenario.core import SCENARIOS
 from vaeloco.shared.messages import LATENT_RECIPES
 from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
 
 PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
-SCENARIOS = ("square", "none")
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
                             show_default=True, help="Which robot (also the key prefix).")
 credentials_option = click.option(
@@ -45,8 +45,8 @@ def main(log_level: str) -> None:
 @click.option("--planner", type=click.Choice(PLANNERS), default="vae", show_default=True,
               help="Plan source; 'none' runs neither planner nor WBC (freeze drives).")
 @click.option("--scenario", type=click.Choice(SCENARIOS), default=None,
-              help="Timed gait requests to the operator (default: 'square' with the VAE "
-                   "planner, 'none' otherwise).")
+              help="Timed gait requests and pushes (default: 'square' with the VAE planner, "
+                   "'none' otherwise; 'push': a trot and one sideways push).")
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="VAE checkpoint (default: the shipped default model).")
 @click.option("--monitor-respond", is_flag=True,

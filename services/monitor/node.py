@@ -5,8 +5,11 @@ Every state is used, in order (a FIFO, not latest-only: the ELBO compares a pred
 contiguous states that followed it). A state that goes back in time or repeats a tick is rejected
 on ``monitor/error``; a gap in the ticks (lost samples, an overrun queue) drops the history and
 the monitor re-arms after a fresh window. A ``sim/reset`` teleports the robot, which is no
-disturbance: the history is dropped too. The robot never depends on the monitor: no controller
-waits for it, so killing it only stops the ELBO stream and the cadence response.
+disturbance: the history is dropped too. Each state is judged with the gait in effect when it
+arrived. The robot never depends on the monitor: no controller waits for it, so killing it only
+stops the ELBO stream and the cadence response. A responding monitor (its override steers the
+gait) takes part in lockstep (``shared/lockstep.py``): its tick is done once the state is judged
+and any override sent.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import threading
 import time
 
 from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
+from vaeloco.shared.lockstep import LockstepParticipant
 from vaeloco.shared.messages import GaitParams, MessageError, Reset, RobotState
 from vaeloco.shared.runtime import ServiceRuntime
 
@@ -46,6 +50,7 @@ class MonitorNode:
         initial = runtime.query(keys.gait, GaitParams)
         if initial is not None:
             self._on_gait(initial, keys.gait)
+        self._lockstep = LockstepParticipant(runtime) if core.config.respond else None
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_state(self, state: RobotState, _key: str) -> None:
@@ -54,7 +59,8 @@ class MonitorNode:
                 raise MessageError(f"state for tick {state.k} after tick {self._last_k} "
                                    "(repeated or out of order)")
             self._last_k = state.k
-        self._enqueue(state)
+            gait = self._gait
+        self._enqueue((state, gait))
 
     def _on_gait(self, gait: GaitParams, _key: str) -> None:
         with self._lock:
@@ -89,12 +95,12 @@ class MonitorNode:
                 core.reset()
                 continue
             t0 = time.perf_counter()
-            with self._lock:
-                gait = self._gait
+            state, gait = item
             try:
-                out = core.step(item, gait)
+                out = core.step(state, gait)
             except ValueError as exc:
                 runtime.reject(keys.state, str(exc))
+                self._tick_done(state.k)
                 continue
             if out.elbo is not None:
                 self._elbo_pub.put(out.elbo)
@@ -104,11 +110,18 @@ class MonitorNode:
                          out.event.elbo)
             if out.override is not None:
                 self._override_pub.put(out.override)
+            self._tick_done(state.k)
             with self._lock:
                 dropped, self._dropped = self._dropped, 0
             if dropped:
                 runtime.report_error(keys.state, f"monitor behind: {dropped} states dropped")
             runtime.timer.record(time.perf_counter() - t0)
+        if self._lockstep is not None:
+            self._lockstep.close()
+
+    def _tick_done(self, k: int) -> None:
+        if self._lockstep is not None:
+            self._lockstep.done(k)
 
 
 def main(robot: str, config: MonitorConfig | None = None) -> None:

@@ -1,10 +1,12 @@
 """Zenoh adapter of the operator: ``operator/gait/set``, ``monitor/override`` and ``sim/state``
 in, ``operator/gait`` out (on every change, and to queries: ``vaeloco gait get``).
 
-The operator runs on robot time, the ``t`` of the newest ``sim/state``, as the scenario and the
-monitor do: its rate limits ramp per second of robot time and the monitor's override expires
+The operator runs on robot time, as the scenario and the monitor do: the effective gait moves
+towards its target at every ``UPDATE_TICKS``-th state (50 Hz of robot time), in the handler of
+that state, so its rate limits ramp per second of robot time and the monitor's override expires
 after its ``expiry_s`` of robot time, in real time and in lockstep alike. Before the first state
-(no robot up yet) it runs on wall time, so a gait can be set and read without a sim.
+(no robot up yet) it runs on wall time, so a gait can be set and read without a sim. It takes
+part in lockstep (``shared/lockstep.py``): each state's gait goes out before its tick is done.
 """
 
 from __future__ import annotations
@@ -18,12 +20,15 @@ import zenoh
 
 from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.operator.envelope import envelope_for
+from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.lockstep import LockstepParticipant
 from vaeloco.shared.messages import GaitOverride, RobotState, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.operator")
 
-UPDATE_PERIOD_S = 0.02  # 50 Hz (wall time): how often the effective gait moves to its target
+UPDATE_TICKS = 8  # every 8th state (50 Hz of robot time) the effective gait moves to its target
+UPDATE_PERIOD_S = UPDATE_TICKS * TICK_S  # the same period in wall time, before any state
 
 
 class OperatorClock:
@@ -35,6 +40,10 @@ class OperatorClock:
 
     def on_state(self, t_s: float) -> None:
         self._robot_t_s = t_s
+
+    @property
+    def robot_running(self) -> bool:
+        return self._robot_t_s is not None
 
     def now_s(self) -> float:
         robot = self._robot_t_s
@@ -49,12 +58,14 @@ class OperatorNode:
         self.core = core or OperatorCore()
         self.clock = OperatorClock()
         self._lock = threading.Lock()
+        self._last_tick_s: float | None = None
         keys = runtime.keys
         self._gait_pub = runtime.publisher(keys.gait, express=False)
         runtime.subscribe(keys.gait_set, None, self._on_request)
         runtime.subscribe(keys.override, GaitOverride, self._on_override)
         runtime.subscribe(keys.state, RobotState, self._on_state)
         self._queryable = runtime.session.declare_queryable(keys.gait, self._on_query)
+        self._lockstep = LockstepParticipant(runtime)
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_request(self, payload: bytes, _key: str) -> None:
@@ -68,6 +79,21 @@ class OperatorNode:
     def _on_state(self, state: RobotState, _key: str) -> None:
         with self._lock:
             self.clock.on_state(float(state.t))
+            if state.k % UPDATE_TICKS == 0:
+                self._tick()
+        self._lockstep.done(state.k)
+
+    def _tick(self) -> None:
+        """Move the effective gait one step towards its target; publish it if it changed.
+        Called with the lock held."""
+        t0 = time.perf_counter()
+        now_s = self.clock.now_s()
+        # The first tick, and one on a clock that went back (a sim restarted), ramp nothing.
+        dt_s = 0.0 if self._last_tick_s is None else max(0.0, now_s - self._last_tick_s)
+        self._last_tick_s = now_s
+        if self.core.tick(now_s, dt_s):
+            self._gait_pub.put(self.core.gait)
+        self.runtime.timer.record(time.perf_counter() - t0)
 
     def _on_query(self, query: zenoh.Query) -> None:
         with self._lock:
@@ -82,25 +108,16 @@ class OperatorNode:
         self._gait_pub.put(self.core.gait)
         runtime.ready()
         next_update = time.monotonic()
-        with self._lock:
-            last_s = self.clock.now_s()
         try:
             while runtime.running:
                 next_update += UPDATE_PERIOD_S
                 runtime.stop_event.wait(max(0.0, next_update - time.monotonic()))
-                t0 = time.perf_counter()
                 with self._lock:
-                    now_s = self.clock.now_s()
-                    # A sim that started after the operator: robot time replaces wall time.
-                    dt_s = max(0.0, now_s - last_s)
-                    last_s = now_s
-                    changed = self.core.tick(now_s, dt_s)
-                    gait = self.core.gait
-                if changed:
-                    self._gait_pub.put(gait)
-                runtime.timer.record(time.perf_counter() - t0)
+                    if not self.clock.robot_running:  # no robot yet: wall time
+                        self._tick()
         finally:
             self._queryable.undeclare()
+            self._lockstep.close()
 
 
 def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,

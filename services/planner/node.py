@@ -6,7 +6,9 @@ observes every state, in the Zenoh thread, since its encoder window needs each o
 ``stand`` holds, sways or lifts a foot (:mod:`vaeloco.services.planner.stand`); ``expert`` is the
 model-based trot planner (:mod:`services.planner.expert`) and ``vae`` plans in the learned latent
 space (:mod:`services.planner.vae_planner`); both follow the operator's effective gait parameters
-(queried once at start, then followed on every change). A ``sim/reset`` resets the plan
+(queried once at start, then followed on every change; each plan uses the gait in effect when
+its state arrived, which in lockstep makes a gait change land at the same tick in every run:
+``shared/lockstep.py``). A ``sim/reset`` resets the plan
 source at the first state at the reset pose (:mod:`services.planner.reset_watch`): the stand
 planner captures the new stance, the expert starts its walk anew, the VAE planner refills its
 encoder window.
@@ -76,12 +78,14 @@ class PlannerNode:
         self.parts = parts
         self.mode = mode
         keys = runtime.keys
-        self._states: Mailbox[RobotState] = Mailbox()
+        self._states: Mailbox[tuple[RobotState, GaitParams]] = Mailbox()
         self._gait_lock = threading.Lock()
         self._planner_lock = threading.Lock()  # observe (Zenoh thread) vs plan (loop thread)
         self._gait = GaitParams()
         self._resets = ResetWatch()
         self._plan_seq = 0
+        self._last_plan: Plan | None = None
+        self._last_seen: tuple[int, float] = (-1, -1.0)  # (k, t) of the newest state
         self._plan_pub = runtime.publisher(keys.plan, express=True)
         self._latent_pub = (None if parts.latent is None else
                             runtime.publisher(keys.latent, drop=True))
@@ -95,12 +99,22 @@ class PlannerNode:
     # ------------------------------------------------------------------ Zenoh threads
     def _on_state(self, state: RobotState, _key: str) -> None:
         with self._planner_lock:
+            if (state.k, state.t) == self._last_seen:
+                # The same state again (a lockstep sim that waited too long for someone): the
+                # plan made for it (or on its way), not a second one (the VAE's window and
+                # filter would take the state twice: a different run).
+                if self._last_plan is not None and self._last_plan.k == state.k:
+                    self._plan_pub.put(self._last_plan)
+                return
+            self._last_seen = (state.k, state.t)
             if self._resets.due(state):
                 self.parts.reset()
                 log.info("sim reset seen at tick %d: planner reset", state.k)
             if self.parts.observe is not None:
                 self.parts.observe(state)
-        self._states.put(state)
+        with self._gait_lock:
+            gait = self._gait
+        self._states.put((state, gait))
 
     def _on_reset(self, reset: Reset, _key: str) -> None:
         with self._planner_lock:
@@ -117,12 +131,11 @@ class PlannerNode:
         runtime.mode = self.mode
         runtime.ready()
         while runtime.running:
-            state = self._states.take(timeout_s=0.1)
-            if state is None:
+            item = self._states.take(timeout_s=0.1)
+            if item is None:
                 continue
             t0 = time.perf_counter()
-            with self._gait_lock:
-                gait = self._gait
+            state, gait = item
             with self._planner_lock:
                 if self._resets.stale(state):  # taken before the reset it predates took effect
                     continue
@@ -132,6 +145,7 @@ class PlannerNode:
                 self._plan_seq += 1
                 plan = dataclasses.replace(plan, seq=self._plan_seq)
                 latent = None if self.parts.latent is None else self.parts.latent(plan.seq)
+                self._last_plan = plan
             self._plan_pub.put(plan)
             if latent is not None:
                 self._latent_pub.put(latent)

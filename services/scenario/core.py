@@ -1,14 +1,18 @@
-"""Timed gait requests, keyed by robot time: the pure core of the scenario service.
+"""Timed gait requests and pushes, keyed by robot time: the pure core of the scenario service.
 
-A scenario is a list of steps (robot time [s], partial GaitParams). :class:`ScenarioCore` is fed
-the robot time of each state and returns the steps whose time has come, each once and in order;
-the node sends them to the operator as ``operator/gait/set`` requests, so the operator's rate
-limits and validation apply to them as to any user's.
+A scenario is a list of steps (robot time [s], and a partial GaitParams or a push).
+:class:`ScenarioCore` is fed the robot time of each state and returns the steps whose time has
+come, each once and in order; the node sends a request to the operator as ``operator/gait/set``,
+so the operator's rate limits and validation apply to it as to any user's, and a push to the sim
+as ``sim/push``, which the sim checks against its push limits as any user's.
 
 ``square`` (the default of ``vaeloco up``): stand up into the trot, then four sides of a square,
 each a straight walk at 0.3 m/s and a 90 degree turn on the spot at 0.4 rad/s, with the gait
 changing along the way (cadence from the paper's slowest 312.5 ms to 150 ms, full-support
 time down to 0, step height), then the robot comes to stand (amplitude 0).
+
+``push``: a trot at 250 ms swing and 0.2 m/s, a 250 N sideways push for 0.1 s (inside the push
+limits; the monitor sees it, and with ``--monitor-respond`` quickens the cadence), then stand.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ import json
 import math
 from dataclasses import dataclass
 
-from vaeloco.shared.messages import GaitParams, decode_patch
+import numpy as np
+
+from vaeloco.shared.messages import GaitParams, Push, decode, decode_patch, encode
 
 WALK_VX_MPS = 0.3
 TURN_WZ_RADPS = 0.4
@@ -27,8 +33,15 @@ TURN_S = (math.pi / 2) / TURN_WZ_RADPS  # 90 degrees
 
 @dataclass(frozen=True)
 class ScenarioStep:
-    t_s: float  # robot time at which the request is sent
-    request: dict[str, float]  # partial GaitParams
+    t_s: float  # robot time at which it is sent
+    request: dict[str, float] | None = None  # partial GaitParams, to the operator
+    push: dict[str, object] | None = None  # Push fields (force_world [N], duration_s), to the sim
+
+    def push_message(self) -> Push:
+        assert self.push is not None
+        fields = dict(self.push)
+        fields["force_world"] = np.asarray(fields["force_world"], dtype=float)
+        return decode(encode(Push(**fields)), Push)  # the codec's own validation
 
 
 def square(amplitude: float) -> list[ScenarioStep]:
@@ -51,12 +64,27 @@ def square(amplitude: float) -> list[ScenarioStep]:
     return steps
 
 
-SCENARIOS = ("square", "none")
+PUSH_FORCE_N = 250.0  # sideways, for 0.1 s (paper Fig. 11's case; inside the push limits)
+
+
+def push(amplitude: float) -> list[ScenarioStep]:
+    """A trot, one sideways push, stand: what the monitor detects and responds to."""
+    return [ScenarioStep(1.0, {"swing_s": 0.5, "stance_s": 0.075, "amplitude": amplitude}),
+            ScenarioStep(3.0, {"swing_s": 0.25, "vx": 0.2}),
+            ScenarioStep(6.0, push={"force_world": [0.0, PUSH_FORCE_N, 0.0],
+                                    "duration_s": 0.1}),
+            ScenarioStep(9.0, {"vx": 0.0}),
+            ScenarioStep(11.0, {"amplitude": 0.0})]
+
+
+SCENARIOS = ("square", "push", "none")
 
 
 def scenario_steps(name: str, amplitude: float) -> list[ScenarioStep]:
     if name == "square":
         return square(amplitude)
+    if name == "push":
+        return push(amplitude)
     if name == "none":
         return []
     raise ValueError(f"unknown scenario {name!r}, valid: {', '.join(SCENARIOS)}")
@@ -74,8 +102,13 @@ class ScenarioCore:
         times = [s.t_s for s in steps]
         if times != sorted(times):
             raise ValueError("scenario steps must be in time order")
-        for step in steps:  # the operator's own validation: names, finiteness, ranges
-            decode_patch(json.dumps(step.request).encode(), GaitParams)
+        for step in steps:  # the operator's and the codec's own validation
+            if (step.request is None) == (step.push is None):
+                raise ValueError(f"a scenario step is a request or a push: {step}")
+            if step.request is not None:
+                decode_patch(json.dumps(step.request).encode(), GaitParams)
+            else:
+                step.push_message()
         self.steps = list(steps)
         self._next = 0
 

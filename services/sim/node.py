@@ -4,9 +4,11 @@ Two clocks (DESIGN §4):
 
 * real time (default): the sim is the clock. It publishes state k, sleeps until tick k+1, then
   steps with the latest command it holds (zero-order hold). Command k not in by then is a miss.
-* lockstep: after publishing state k the sim waits for command k before stepping, so a run is
-  repeatable whatever the load. While no controller's liveliness token is seen it keeps real time
-  (the drives hold the robot in freeze), so a lockstep sim never hangs for want of a controller.
+* lockstep: after publishing state k the sim waits for command k, and for every lockstep
+  participant (operator, scenario, a responding monitor: ``shared/lockstep.py``) to have handled
+  state k, before stepping, so a run is repeatable whatever the load. While no controller's
+  liveliness token is seen it keeps real time (the drives hold the robot in freeze), so a
+  lockstep sim never hangs for want of a controller.
 
 Messages from Zenoh threads are queued and applied by the loop thread at the start of a tick; the
 core is only ever touched by the loop thread.
@@ -23,6 +25,7 @@ import zenoh
 
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.sim.drives import DriveConfig
+from vaeloco.shared.lockstep import LockstepBarrier
 from vaeloco.shared.messages import JointCommand, MessageError, Push, Reset
 from vaeloco.shared.runtime import ServiceRuntime
 
@@ -55,6 +58,7 @@ class SimNode:
         runtime.subscribe(keys.reset, Reset, self._on_event)
         self._alive_sub = runtime.session.liveliness().declare_subscriber(
             keys.alive("wbc"), self._on_controller_liveliness, history=True)
+        self._barrier = LockstepBarrier(runtime, self._lock) if config.lockstep else None
         if config.lockstep:  # give a controller that is already up the time to be seen
             with self._lock:
                 self._lock.wait_for(lambda: self._controller_alive,
@@ -103,8 +107,14 @@ class SimNode:
             except ValueError as exc:
                 self.runtime.reject(self.runtime.keys.command, str(exc))
 
+    def _ready_to_step(self, k: int) -> bool:
+        if self._command is None or self._command.k < k:
+            return False
+        return self._barrier is None or not self._barrier.behind(k)
+
     def _wait_for_command(self, k: int) -> None:
-        """Lockstep: block until command k is in, or no controller is alive.
+        """Lockstep: block until command k is in and every participant has handled state k,
+        or no controller is alive.
 
         Every ``lockstep_timeout_s`` without it, state k is published again: a state lost on
         the way (a subscriber matched late at start-up, a congested link) would otherwise leave
@@ -113,17 +123,20 @@ class SimNode:
         resends = 0
         deadline = time.monotonic() + self.config.lockstep_timeout_s
         with self._lock:
-            while self.runtime.running and self._controller_alive and (
-                    self._command is None or self._command.k < k):
+            while (self.runtime.running and self._controller_alive
+                   and not self._ready_to_step(k)):
                 self._lock.wait(timeout=0.05)
                 if time.monotonic() > deadline:
                     resends += 1
                     deadline = time.monotonic() + self.config.lockstep_timeout_s
                     self._state_pub.put(self.core.state)
                     if resends == 1:
+                        waiting_for = (["wbc"] if self._command is None or self._command.k < k
+                                       else []) + (self._barrier.behind(k) if self._barrier
+                                                   else [])
                         self.runtime.report_error(
                             self.runtime.keys.command,
-                            f"lockstep: no command for tick {k} after "
+                            f"lockstep: {', '.join(waiting_for)} not done with tick {k} after "
                             f"{self.config.lockstep_timeout_s} s; state {k} sent again, waiting")
 
     def run(self) -> None:
@@ -137,6 +150,9 @@ class SimNode:
         if not self._state_pub.wait_for_subscribers(STARTUP_WAIT_S):
             log.info("no subscriber to %s after %.0f s: starting anyway", runtime.keys.state,
                      STARTUP_WAIT_S)
+        if self._barrier is not None and not self._barrier.wait(-1, STARTUP_WAIT_S):
+            log.info("lockstep: %s not following after %.0f s: starting anyway",
+                     ", ".join(self._barrier.behind(-1)), STARTUP_WAIT_S)
         self._state_pub.put(core.state)
         next_tick_s = time.monotonic() + dt_s
         while runtime.running and (max_ticks is None or core.k < max_ticks):
@@ -166,6 +182,8 @@ class SimNode:
 
     def close(self) -> None:
         self._alive_sub.undeclare()
+        if self._barrier is not None:
+            self._barrier.close()
 
 
 def main(robot: str, lockstep: bool = False, duration_s: float | None = None,

@@ -4,13 +4,16 @@ One command per state, computed as soon as the state arrives. The plan's arrival
 the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
 lockstep the WBC also waits (bounded) for the plan of the same tick while a planner is alive, so
 runs repeat exactly. No state for ``STATE_TIMEOUT_S`` (lockstep: ``LOCKSTEP_STATE_TIMEOUT_S``)
-makes it command damping and say so; a ``sim/reset`` clears it.
+makes it command damping and say so; a ``sim/reset`` clears it. A state sent again (a lockstep
+sim that waited too long for someone) gets the command already sent for it, not a second solve:
+the QP's warm start would make that a different run.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+import time
 
 import zenoh
 
@@ -26,6 +29,7 @@ STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trust
 # longer than the sim's resend of a state whose command did not come (SimNodeConfig, 1 s).
 LOCKSTEP_STATE_TIMEOUT_S = 5.0
 LOCKSTEP_PLAN_WAIT_S = 1.0
+STOP_POLL_S = 0.1
 
 
 class WbcNode:
@@ -62,15 +66,20 @@ class WbcNode:
         runtime = self.runtime
         runtime.ready()
         last_state: RobotState | None = None
+        last_command = None
         state_stale_reported = False
         state_timeout_s = LOCKSTEP_STATE_TIMEOUT_S if self.lockstep else STATE_TIMEOUT_S
+        last_state_at = time.monotonic()
         while runtime.running:
-            state = self._states.take(timeout_s=state_timeout_s)
+            # short waits, so a stop is seen at once, even in lockstep's long state timeout
+            state = self._states.take(timeout_s=min(state_timeout_s, STOP_POLL_S))
             if self._reset.is_set():
                 self._reset.clear()
                 self.core.reset()
                 log.info("sim reset: controller state cleared")
             if state is None:
+                if time.monotonic() - last_state_at < state_timeout_s:
+                    continue
                 if last_state is not None and not state_stale_reported:
                     runtime.report_error(runtime.keys.state,
                                          f"no state for {1e3 * state_timeout_s:.0f} ms after tick "
@@ -80,6 +89,11 @@ class WbcNode:
                     state_stale_reported = True
                 continue
             state_stale_reported = False
+            last_state_at = time.monotonic()
+            if (last_state is not None and last_command is not None
+                    and state.k == last_state.k and state.t == last_state.t):
+                self._command_pub.put(last_command)  # the same state again
+                continue
             last_state = state
             if self.lockstep and self._planner_alive.is_set():  # a dead planner is not waited on
                 self._plans.wait_for(lambda item, k=state.k: item[0].k >= k,
@@ -88,6 +102,7 @@ class WbcNode:
             plan, received_t_s = latest if latest is not None else (None, None)
             out = self.core.step(state, plan, received_t_s)
             self._command_pub.put(out.command)
+            last_command = out.command
             runtime.timer.record(out.solve_time_s)
             runtime.mode = str(out.status)
             if out.error:

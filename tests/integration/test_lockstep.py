@@ -1,7 +1,13 @@
-"""Lockstep over Zenoh: the sim waits for command k before stepping, so runs repeat exactly."""
+"""Lockstep over Zenoh: the sim waits for command k (and for every service that steers it)
+before stepping, so runs repeat exactly."""
 
+import os
+import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -55,3 +61,65 @@ def test_lockstep_sim_waits_for_each_command_and_repeats_exactly():
     assert wait_a >= SLOW_S * 0.9, "the sim stepped without waiting for the command"
     np.testing.assert_array_equal(a, b)
     assert np.ptp(a[:, 4]) > 0.05  # the commands really moved the joints
+
+
+DEMO_S = 9.0  # the push scenario: trot from 1 s, 250 ms swing at 3 s, the push at 6 s
+BUSY_LOOPS = 2
+
+
+def record_demo(credentials: Path, busy_loops: int = 0) -> dict[str, list[bytes]]:
+    """``vaeloco up --lockstep`` of the push scenario with a responding monitor (every service a
+    process, logged in through the router); the raw payloads a user's session received."""
+    from vaeloco.launcher import free_port, wait_for_port
+
+    keys = Keys("anymal_b")
+    port = free_port()
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            for _ in range(busy_loops)]
+    up = subprocess.Popen([sys.executable, "-m", "vaeloco.cli", "--log-level", "WARNING", "up",
+                           "--lockstep", "--scenario", "push", "--monitor-respond",
+                           "--duration", f"{DEMO_S:g}", "--port", str(port),
+                           "--credentials", str(credentials)], start_new_session=True)
+    received: dict[str, list[bytes]] = {keys.state: [], keys.override: [], keys.gait: [],
+                                        keys.push: []}
+    lock = threading.Lock()
+
+    def on_sample(sample) -> None:
+        with lock:
+            received[str(sample.key_expr)].append(sample.payload.to_bytes())
+
+    try:
+        wait_for_port(port, 60.0)
+        session = client_session(f"tcp/127.0.0.1:{port}", credentials)
+        subs = [session.declare_subscriber(key, on_sample) for key in received]
+        assert up.wait(timeout=600) == 0
+        for sub in subs:
+            sub.undeclare()
+        session.close()
+    finally:
+        for process in busy:
+            process.kill()
+        if up.poll() is None:
+            os.killpg(up.pid, signal.SIGKILL)
+            up.wait()
+    return received
+
+
+def test_two_lockstep_demos_are_bit_identical_even_on_a_loaded_machine(tmp_path):
+    credentials = tmp_path / "credentials"
+    quiet = record_demo(credentials)
+    loaded = record_demo(credentials, busy_loops=BUSY_LOOPS)
+    keys = Keys("anymal_b")
+    states = [decode(p, RobotState) for p in quiet[keys.state]]
+    assert [s.k for s in states] == list(range(round(DEMO_S * 400) + 1))
+    # what steered the run happened: gait changes, the scenario's push, the monitor's override
+    assert len(quiet[keys.gait]) > 10 and len(quiet[keys.push]) == 1
+    assert len(quiet[keys.override]) >= 1, "the monitor never responded to the push"
+    lateral_mps = np.array([s.base_twist_base[1] for s in states])
+    assert np.abs(lateral_mps[6 * 400:7 * 400]).max() > 2 * np.abs(lateral_mps[:6 * 400]).max()
+    # and every byte of it is the same in the second run, made beside two busy loops
+    for key in (keys.gait, keys.override, keys.state):
+        a, b = quiet[key], loaded[key]
+        first = next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), None)
+        assert a == b, (f"{key} differs between the two runs: {len(a)} vs {len(b)} messages, "
+                        f"the first different one is message {first}")

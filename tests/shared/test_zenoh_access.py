@@ -46,8 +46,10 @@ def test_only_the_owner_puts_a_control_key():
         assert putters(key) == {"monitor"}
     for service in SERVICES:
         assert putters(KEYS.stats(service)) == putters(KEYS.error(service)) == {service}
+        assert putters(KEYS.tick_done(service)) == {service}  # a lockstep ack is its own
     assert putters(KEYS.gait_set) == {USER, "scenario"}
-    assert putters(KEYS.push) == putters(KEYS.reset) == {USER}
+    assert putters(KEYS.push) == {USER, "scenario"}  # the scenario's scripted push
+    assert putters(KEYS.reset) == {USER}
     assert putters("vaeloco/anymal_b/sim/anything_else") == set()
 
 

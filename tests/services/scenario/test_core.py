@@ -50,3 +50,21 @@ def test_the_square_walks_four_sides_and_ends_standing():
     assert scenario_steps("none", 1.5) == []
     with pytest.raises(ValueError, match="unknown scenario"):
         scenario_steps("circle", 1.5)
+
+
+def test_a_push_step_is_a_valid_push_within_the_sims_limits():
+    from vaeloco.services.scenario.core import PUSH_FORCE_N, push
+    from vaeloco.services.sim.push_limits import PUSH_LIMITS
+
+    pushes = [s for s in push(amplitude=1.5) if s.push is not None]
+    assert len(pushes) == 1
+    message = pushes[0].push_message()
+    assert message.force_world.tolist() == [0.0, PUSH_FORCE_N, 0.0]
+    assert not message.fall_test
+    assert PUSH_LIMITS["anymal_b"].horizontal_force_limit_n(message.duration_s) >= PUSH_FORCE_N
+    with pytest.raises(ValueError, match="force_world"):
+        ScenarioCore([ScenarioStep(1.0, push={"force_world": [0.0, 1e9, 0.0],
+                                              "duration_s": 0.1})])
+    with pytest.raises(ValueError, match="a request or a push"):
+        ScenarioCore([ScenarioStep(1.0, {"vx": 0.1}, push={"force_world": [0, 1, 0],
+                                                           "duration_s": 0.1})])
