@@ -100,9 +100,12 @@ class RobotScene:
         self.urdf = self.robot.urdf_path.read_text()
         model = self.robot.pin_model
         self._data = model.createData()
+        # URDF links are pinocchio's BODY frames (ANYmal C names some joints like their links)
+        body = pin.FrameType.BODY
         self._joints = [j for j in urdf_joints(self.urdf)
-                        if model.existFrame(j.parent_link) and model.existFrame(j.child_link)]
-        self._frame_ids = {link: model.getFrameId(link) for j in self._joints
+                        if model.existFrame(j.parent_link, body)
+                        and model.existFrame(j.child_link, body)]
+        self._frame_ids = {link: model.getFrameId(link, body) for j in self._joints
                            for link in (j.parent_link, j.child_link)}
 
     @property

@@ -46,6 +46,7 @@ class RecorderNode:
         self._converter, self._progress = start_converter(self._spool.path, self.path,
                                                           runtime.keys.robot)
         self._last_flush = self._last_lag_warning = time.monotonic()
+        self._converter_death_reported = False
 
     def _drain(self, block_s: float) -> None:
         """Spool what has arrived (waiting up to ``block_s`` for the first)."""
@@ -68,6 +69,15 @@ class RecorderNode:
             self._report_lag()
 
     def _report_lag(self) -> None:
+        if not self._converter.is_alive() and not self._converter_death_reported:
+            self._converter_death_reported = True
+            self.runtime.mode = "recording, spool only"
+            self.runtime.report_error(
+                self.runtime.keys.all, f"the log form stopped (exit code "
+                f"{self._converter.exitcode}): still spooling everything to {self._spool.path}; "
+                "vaeloco log recover makes the log from it")
+        if self._converter_death_reported:
+            return
         lag_s = self._progress.lag_s.value
         behind = lag_s > MAX_LAG_S
         self.runtime.mode = (f"recording, log form {lag_s:.1f} s behind, spooled" if behind

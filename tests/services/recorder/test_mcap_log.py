@@ -276,3 +276,21 @@ def test_following_a_spool_ends_with_its_last_chunk_when_the_writer_dies(tmp_pat
     writer = _write_spool_in_a_thread(path, 1050, finish=False)  # the last 50 never flushed
     items = list(follow(path, writer_alive=writer.is_alive, poll_s=0.005))
     assert [msgpack.unpackb(payload)["k"] for _, payload, *_ in items] == list(range(1000))
+
+
+def test_anymal_c_comes_in_3d_too(tmp_path):
+    """ANYmal C's URDF names some joints like links: every link still hangs from the world."""
+    path = tmp_path / "run_c.mcap"
+    writer = McapLogWriter(path, "anymal_c")
+    for k in range(8):
+        writer.write("vaeloco/anymal_c/sim/state", encode(state(k)), 10**9 + k * 2_500_000)
+    writer.close()
+    frames = log.load(path).channels["/tf"]["transforms"][0]
+    parent = {t["child_frame_id"]: t["parent_frame_id"] for t in frames}
+    assert parent["base"] == "world" and len(parent) > 13
+    for link in parent:
+        seen = set()
+        while link != "world":
+            assert link not in seen, f"a cycle through {link}"
+            seen.add(link)
+            link = parent[link]
