@@ -159,3 +159,47 @@ def transfer_command(seconds: float, quick: bool, out_dir: Path) -> None:
         click.echo(f"{mode}: KL U = {test['kl']['U']:.3g}, p = {test['kl']['p']:.2g}; "
                    f"reconstruction U = {test['recon']['U']:.3g}, p = {test['recon']['p']:.2g}")
     click.echo(f"figure, numbers and the recorded runs in {out_dir}")
+
+
+@paper.command("bce")
+@click.option("--attached", "attached_path", default=DEFAULT_MODEL, show_default=True,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="The model trained with the BCE through the encoder.")
+@click.option("--detached", "detached_path", default=None,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Its twin with the BCE detached (default: trained now into OUT/detached, "
+                   "same data, seed, budget and BCE target; resumable).")
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="The dataset the attached model was trained on (to train "
+                                 "the twin).")
+@click.option("--steps", type=click.IntRange(1), default=None,
+              help="The twin's training steps (default: the attached model's).")
+@click.option("--quick", is_flag=True,
+              help="A 1 min dataset made now, both models trained 300 steps (CI).")
+@out_option("paper/bce_detach")
+def bce_command(attached_path: Path, detached_path: Path | None, data: Path | None,
+                steps: int | None, quick: bool, out_dir: Path) -> None:
+    """BCE through the encoder vs detached: latent maps of predicted stance, the boundary's
+    width and angle (§V-B, Figs. 4-5)."""
+    from vaeloco.paper import bce_detach as bd
+    from vaeloco.paper.walks import expert_walk
+    from vaeloco.shared.vae_model import load_model
+
+    if quick:
+        paths = bd.train_quick_pair(out_dir / "models")
+        attached_path, detached_path = paths["attached"], paths["detached"]
+    attached = load_model(attached_path)
+    if detached_path is None:
+        if data is None:
+            raise click.UsageError("give --detached MODEL, or --data DIR to train it")
+        detached_path = bd.train_detached_twin(attached, data, out_dir / "detached", steps)
+    models = {"attached": attached, "detached": load_model(detached_path)}
+    robot = attached.card.get("robot", "anymal_b")
+    result = bd.compare(models, [expert_walk(robot, seconds=6.0 if quick else 12.0)], robot,
+                        windows_per_episode=256 if quick else 1024)
+    result["models"] = {"attached": str(attached_path), "detached": str(detached_path)}
+    bd.write(result, out_dir)
+    for name, run in result["runs"].items():
+        click.echo(f"{name} (z[{run['drive_dim']}], z[{run['trot_dim']}]): 10-90 % width "
+                   f"{run['width_std']:.3f} std, {run['angle_deg']:.1f} deg off axis")
+    click.echo(f"figure and numbers in {out_dir}")
