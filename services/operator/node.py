@@ -22,7 +22,7 @@ from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.operator.envelope import envelope_for
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
-from vaeloco.shared.messages import GaitOverride, RobotState, encode
+from vaeloco.shared.messages import GaitOverride, GaitParams, RobotState, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.operator")
@@ -61,11 +61,11 @@ class OperatorNode:
         self._last_tick_s: float | None = None
         keys = runtime.keys
         self._gait_pub = runtime.publisher(keys.gait, express=False)
+        self._lockstep = LockstepParticipant(runtime)  # before the state handler can run
         runtime.subscribe(keys.gait_set, None, self._on_request)
         runtime.subscribe(keys.override, GaitOverride, self._on_override)
         runtime.subscribe(keys.state, RobotState, self._on_state)
         self._queryable = runtime.session.declare_queryable(keys.gait, self._on_query)
-        self._lockstep = LockstepParticipant(runtime)
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_request(self, payload: bytes, _key: str) -> None:
@@ -77,23 +77,26 @@ class OperatorNode:
             self.core.apply_override(override, self.clock.now_s())
 
     def _on_state(self, state: RobotState, _key: str) -> None:
+        changed = None
         with self._lock:
             self.clock.on_state(float(state.t))
             if state.k % UPDATE_TICKS == 0:
-                self._tick()
+                changed = self._tick()
+        if changed is not None:  # published outside the lock: a congested link never holds it
+            self._gait_pub.put(changed)
         self._lockstep.done(state.k)
 
-    def _tick(self) -> None:
-        """Move the effective gait one step towards its target; publish it if it changed.
+    def _tick(self) -> GaitParams | None:
+        """Move the effective gait one step towards its target; the new gait if it changed.
         Called with the lock held."""
         t0 = time.perf_counter()
         now_s = self.clock.now_s()
         # The first tick, and one on a clock that went back (a sim restarted), ramp nothing.
         dt_s = 0.0 if self._last_tick_s is None else max(0.0, now_s - self._last_tick_s)
         self._last_tick_s = now_s
-        if self.core.tick(now_s, dt_s):
-            self._gait_pub.put(self.core.gait)
+        changed = self.core.tick(now_s, dt_s)
         self.runtime.timer.record(time.perf_counter() - t0)
+        return self.core.gait if changed else None
 
     def _on_query(self, query: zenoh.Query) -> None:
         with self._lock:
@@ -112,9 +115,12 @@ class OperatorNode:
             while runtime.running:
                 next_update += UPDATE_PERIOD_S
                 runtime.stop_event.wait(max(0.0, next_update - time.monotonic()))
+                changed = None
                 with self._lock:
                     if not self.clock.robot_running:  # no robot yet: wall time
-                        self._tick()
+                        changed = self._tick()
+                if changed is not None:
+                    self._gait_pub.put(changed)
         finally:
             self._queryable.undeclare()
             self._lockstep.close()
