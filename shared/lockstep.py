@@ -88,10 +88,7 @@ class LockstepBarrier:
         self._token = runtime.session.liveliness().declare_token(keys.lockstep("sim"))
         self._participants_sub = runtime.session.liveliness().declare_subscriber(
             keys.lockstep_participants, self._on_participant, history=True)
-        # on the network thread, as ServiceRuntime.subscribe: a tick is never seen before
-        # what its sender sent ahead of it (a push)
-        self._done_sub = runtime.session.declare_subscriber(
-            keys.ticks_done, zenoh.handlers.Callback(self._on_done, indirect=False))
+        self._done_sub = runtime.session.declare_subscriber(keys.ticks_done, self._on_done)
 
     def _on_participant(self, sample: zenoh.Sample) -> None:
         service = _service_of_token(sample.key_expr)

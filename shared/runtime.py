@@ -180,12 +180,8 @@ class ServiceRuntime:
 
     def subscribe(self, key: str, cls: type[Message] | None,
                   handler: Callable[[Any, str], None]) -> None:
-        """Call ``handler(message, key)`` for every valid message on ``key``, on the thread
-        that receives it from the network: the handlers of all of a service's subscriptions run
-        one at a time in the order their messages arrived (zenoh-python's default would give
-        each subscription a Python thread of its own, and a message on one key could overtake
-        an earlier one on another: a gait request its state, a push the scenario's tick).
-        Handlers must be quick and never wait.
+        """Call ``handler(message, key)`` for every valid message on ``key`` (on the Python
+        thread zenoh-python runs the subscriber's callbacks on).
 
         With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
         """
@@ -202,8 +198,7 @@ class ServiceRuntime:
                 log.exception("%s: handler for %s failed", self.service, key_str)
                 self.report_error(key_str, f"internal error: {traceback.format_exc()}")
 
-        self._declared.append(self.session.declare_subscriber(
-            key, zenoh.handlers.Callback(on_sample, indirect=False)))
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def query(self, key: str, cls: type[M], timeout_s: float = 1.0) -> M | None:
         """The first valid reply of a queryable (a latched value, e.g. the operator's gait), or
