@@ -38,7 +38,8 @@ class ScenarioStep:
     push: dict[str, object] | None = None  # Push fields (force_world [N], duration_s), to the sim
 
     def push_message(self) -> Push:
-        assert self.push is not None
+        if self.push is None:
+            raise ValueError(f"the step at {self.t_s} s is a gait request, not a push")
         fields = dict(self.push)
         fields["force_world"] = np.asarray(fields["force_world"], dtype=float)
         return decode(encode(Push(**fields)), Push)  # the codec's own validation

@@ -68,8 +68,7 @@ DEMO_S = 9.0  # the push scenario: trot from 1 s, 250 ms swing at 3 s, the push 
 BUSY_LOOPS = 2
 
 
-def record_demo(credentials: Path, busy_loops: int = 0,
-                monitor_respond: bool = False) -> dict[str, list[bytes]]:
+def record_demo(credentials: Path, busy_loops: int = 0) -> dict[str, list[bytes]]:
     """``vaeloco up --lockstep`` of the push scenario (every service a process, logged in
     through the router); the raw payloads a user's session received."""
     from vaeloco.launcher import free_port, wait_for_port
@@ -80,7 +79,6 @@ def record_demo(credentials: Path, busy_loops: int = 0,
             for _ in range(busy_loops)]
     up = subprocess.Popen([sys.executable, "-m", "vaeloco.cli", "--log-level", "WARNING", "up",
                            "--lockstep", "--scenario", "push",
-                           *(["--monitor-respond"] if monitor_respond else []),
                            "--duration", f"{DEMO_S:g}", "--port", str(port),
                            "--credentials", str(credentials)], start_new_session=True)
     received: dict[str, list[bytes]] = {keys.state: [], keys.override: [], keys.gait: [],
