@@ -114,3 +114,36 @@ def test_a_fallen_episode_is_dropped_and_listed(tmp_path, monkeypatch):
     assert dropped["index"] == 0 and dropped["fell_at_s"] == pytest.approx(1.0)
     assert "test" in dropped["reason"]
     assert "dropped #0" in dataset_info(tmp_path / "dataset.json")
+
+
+def test_an_interrupted_generation_resumes_from_the_finished_episodes(two_runs, tmp_path,
+                                                                       monkeypatch):
+    """Kill after episode 0 (its summary is left), run again: only episode 1 is simulated, and
+    the card is the same as an uninterrupted run's."""
+    import vaeloco.dataset as dataset
+
+    first, card_1, _, _ = two_runs
+    for name in ("episode_0000.npz", "summary_0000.npz"):
+        (tmp_path / name).write_bytes((first / name).read_bytes())
+    simulated = []
+    real_run_episode = dataset.run_episode
+
+    def counting(job, progress=None):
+        simulated.append(job.index)
+        return real_run_episode(job, progress)
+
+    monkeypatch.setattr(dataset, "run_episode", counting)
+    card = generate_dataset("anymal_b", 0.2, 1, 5, tmp_path, episode_s=6.0, resample_s=2.0,
+                            progress=False)
+    assert simulated == [1]
+    assert card["speed"]["episodes_resumed"] == 1
+    assert card["counts"] == card_1["counts"]
+    assert ([e["seed"] for e in card["episodes"]] == [e["seed"] for e in card_1["episodes"]])
+    for name in ("executed_centroidal", "planned_centroidal"):
+        assert card["zmp_support_line_distance_m"][name]["n"] == \
+            card_1["zmp_support_line_distance_m"][name]["n"]
+    # Another seed into the same folder simulates everything again (no stale summaries taken).
+    simulated.clear()
+    generate_dataset("anymal_b", 0.1, 1, 6, tmp_path, episode_s=6.0, resample_s=2.0,
+                     progress=False)
+    assert simulated == [0]

@@ -11,6 +11,11 @@ in which the robot falls (base below 0.3 m, or a body other than a foot on the g
 and listed in the card. Everything is seeded from (seed, episode index), so a seed gives the same
 arrays whatever the number of workers.
 
+Generation resumes: each finished episode (kept or fallen) leaves ``summary_<index>.npz`` beside
+it, and a run into a folder that holds the summary of a job with the same seed and duration
+takes it instead of simulating that episode again, so an interrupted generation loses at most
+the episodes in flight.
+
 ``dataset.json`` (the card) holds the parameters, per-episode seeds and summaries, counts, the
 dropped episodes, the distribution of the ZMP's signed distance to the support line in two-foot
 stance (paper Sec. V-F; ``vaeloco.shared.zmp``) and the generation speed.
@@ -191,8 +196,48 @@ def _zmp_distances(episode: Episode, robot: str,
     return {name: values[np.isfinite(values)] for name, values in out.items()}
 
 
+def summary_path(out: str | Path, index: int) -> Path:
+    """Where a finished episode's summary lies (not ``episode_*``: that glob is the data)."""
+    return Path(out) / f"summary_{index:04d}.npz"
+
+
+def save_summary(summary: dict[str, Any], out: str | Path) -> None:
+    """Write one finished episode's summary (its ZMP distances as arrays), atomically."""
+    summary = dict(summary)
+    arrays = {f"zmp_{name}": values for name, values in summary.pop("zmp", {}).items()}
+    file = summary_path(out, summary["index"])
+    partial = file.with_name(file.stem + ".partial.npz")
+    np.savez(partial, summary=np.array(json.dumps(summary)), **arrays)
+    partial.replace(file)
+
+
+def load_summary(job: EpisodeJob) -> dict[str, Any] | None:
+    """The summary a previous run left for ``job``, or None (missing, unreadable, another seed
+    or duration, or a kept episode whose file is gone)."""
+    file = summary_path(job.out, job.index)
+    if not file.exists():
+        return None
+    try:
+        with np.load(file) as data:
+            summary = json.loads(str(data["summary"]))
+            zmp_arrays = {key[len("zmp_"):]: data[key] for key in data.files
+                          if key.startswith("zmp_")}
+    except (OSError, ValueError, KeyError):
+        return None
+    if (summary.get("seed") != job.seed or summary.get("index") != job.index
+            or not math.isclose(summary.get("duration_s", -1.0), job.duration_s)):
+        return None
+    if not summary["fell"]:
+        if not (Path(job.out) / summary["file"]).exists():
+            return None
+        summary["zmp"] = zmp_arrays
+    return summary
+
+
 def _worker(job: EpisodeJob, progress: Any) -> dict[str, Any]:
-    return run_episode(job, progress)
+    summary = run_episode(job, progress)
+    save_summary(summary, job.out)
+    return summary
 
 
 def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: Path,
@@ -212,16 +257,24 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     jobs = [EpisodeJob(robot, i, episode_seed(seed, i),
                        min(episode_s, total_s - i * episode_s), resample_s, str(out))
             for i in range(count)]
+    done = [summary for summary in map(load_summary, jobs) if summary is not None]
+    done_indices = {summary["index"] for summary in done}
+    todo = [job for job in jobs if job.index not in done_indices]
+    if done and progress:
+        print(f"dataset {robot}: {len(done)} of {len(jobs)} episodes already in {out}, "
+              f"resuming with {len(todo)}")
     start = time.perf_counter()
-    bar = tqdm(total=round(total_s, 3), unit="sim-s", desc=f"dataset {robot}",
-               disable=not progress, dynamic_ncols=True)
-    if workers == 1:
-        summaries = [_run_in_process(job, bar) for job in jobs]
+    bar = tqdm(total=round(sum(job.duration_s for job in todo), 3), unit="sim-s",
+               desc=f"dataset {robot}", disable=not progress, dynamic_ncols=True)
+    if workers == 1 or len(todo) <= 1:
+        summaries = [_worker(job, _BarQueue(bar)) for job in todo]
     else:
-        summaries = _run_in_pool(jobs, workers, bar)
+        summaries = _run_in_pool(todo, workers, bar)
     bar.close()
     elapsed_s = time.perf_counter() - start
-    card = _card(robot, minutes, workers, seed, episode_s, resample_s, summaries, elapsed_s)
+    fresh_sim_s = sum(_simulated_s(summary) for summary in summaries)
+    card = _card(robot, minutes, workers, seed, episode_s, resample_s, summaries + done,
+                 elapsed_s, fresh_sim_s, resumed=len(done))
     (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
     return card
 
@@ -234,10 +287,6 @@ class _BarQueue:
 
     def put(self, sim_s: float) -> None:
         self.bar.update(sim_s)
-
-
-def _run_in_process(job: EpisodeJob, bar: tqdm) -> dict[str, Any]:
-    return run_episode(job, _BarQueue(bar))
 
 
 def _run_in_pool(jobs: list[EpisodeJob], workers: int, bar: tqdm) -> list[dict[str, Any]]:
@@ -256,8 +305,15 @@ def _run_in_pool(jobs: list[EpisodeJob], workers: int, bar: tqdm) -> list[dict[s
         return [result.get() for result in pending]
 
 
+def _simulated_s(summary: dict[str, Any]) -> float:
+    return summary["fell_at_s"] if summary["fell"] else summary["ticks"] * TICK_S
+
+
 def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
-          resample_s: float, summaries: list[dict[str, Any]], elapsed_s: float) -> dict:
+          resample_s: float, summaries: list[dict[str, Any]], elapsed_s: float,
+          fresh_sim_s: float, resumed: int) -> dict:
+    """The dataset card; ``elapsed_s`` and ``fresh_sim_s`` are this run's (``resumed`` episodes
+    came from an earlier run's summaries)."""
     config = ExpertPlannerConfig()
     summaries = sorted(summaries, key=lambda s: s["index"])
     kept = [s for s in summaries if not s["fell"]]
@@ -268,7 +324,7 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
             distances.setdefault(name, []).append(values)
     zmp_card = {name: _distance_summary(np.concatenate(chunks))
                 for name, chunks in distances.items()}
-    sim_s = sum(s["ticks"] * TICK_S for s in kept) + sum(s["fell_at_s"] for s in dropped)
+    sim_s = sum(_simulated_s(s) for s in summaries)
     episode_wall_s = sum(s["wall_s"] for s in summaries)
     return {
         "name": f"vaeloco expert trot, {robot}",
@@ -303,9 +359,10 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
                      "momentum), planned_centroidal: of the plans' current-tick references"),
             **zmp_card},
         "speed": {
-            "sim_s": sim_s, "wall_s": elapsed_s,
+            "sim_s": sim_s, "wall_s": elapsed_s, "episodes_resumed": resumed,
             "sim_s_per_wall_s_per_worker": sim_s / episode_wall_s if episode_wall_s else None,
-            "sim_s_per_wall_s_overall": sim_s / elapsed_s if elapsed_s else None,
+            "sim_s_per_wall_s_overall": (fresh_sim_s / elapsed_s
+                                         if elapsed_s and fresh_sim_s else None),
         },
     }
 

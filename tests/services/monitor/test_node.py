@@ -133,7 +133,12 @@ def test_killing_the_monitor_never_stops_the_robot_and_a_restart_resumes():
         seen.close()
         session.close()
     ks = [s.k for s in states]
-    assert ks == list(range(ks[0], ks[0] + len(ks))) and ks[-1] > alive_k + 1.5 * 400
+    # No state lost, none out of order; a state the lockstep sim sent again while waiting for a
+    # slow participant (start-up on a loaded machine) arrives twice, back to back.
+    steps = np.diff(ks)
+    assert np.isin(steps, (0, 1)).all(), "a state lost or out of order"
+    assert (steps == 0).sum() < 10, "more states sent again than a start-up would"
+    assert ks[-1] > alive_k + 1.5 * 400
     # Walked on after the kill: trotting (two feet in the air at times), never fell.
     after = [s for s in states if s.k > killed_k]
     assert min(s.base_pos_world[2] for s in after) > 0.35
