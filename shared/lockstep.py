@@ -27,7 +27,7 @@ import threading
 
 import zenoh
 
-from vaeloco.shared.messages import MessageError, TickDone, decode
+from vaeloco.shared.messages import TickDone
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.lockstep")
@@ -88,7 +88,9 @@ class LockstepBarrier:
         self._token = runtime.session.liveliness().declare_token(keys.lockstep("sim"))
         self._participants_sub = runtime.session.liveliness().declare_subscriber(
             keys.lockstep_participants, self._on_participant, history=True)
-        self._done_sub = runtime.session.declare_subscriber(keys.ticks_done, self._on_done)
+        # through the runtime's dispatch: a tick is never seen before what its sender sent
+        # ahead of it (the scenario's push)
+        runtime.subscribe(keys.ticks_done, TickDone, self._on_done)
 
     def _on_participant(self, sample: zenoh.Sample) -> None:
         service = _service_of_token(sample.key_expr)
@@ -103,13 +105,9 @@ class LockstepBarrier:
                 log.info("lockstep: %s left", service)
             self._cond.notify_all()
 
-    def _on_done(self, sample: zenoh.Sample) -> None:
-        service = _service_of_token(sample.key_expr)
-        try:
-            k = decode(sample.payload.to_bytes(), TickDone).k
-        except MessageError as exc:
-            self.runtime.reject(str(sample.key_expr), str(exc))
-            return
+    def _on_done(self, done: TickDone, key: str) -> None:
+        service = _service_of_token(key)
+        k = done.k
         with self._cond:
             if service in self._done:
                 self._done[service] = max(self._done[service], k)
@@ -126,6 +124,5 @@ class LockstepBarrier:
             return self._cond.wait_for(lambda: not self.behind(k), timeout=timeout_s)
 
     def close(self) -> None:
-        self._done_sub.undeclare()
         self._participants_sub.undeclare()
         self._token.undeclare()

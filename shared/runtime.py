@@ -7,6 +7,12 @@ It owns the session and gives each service the same behaviour: a liveliness toke
 control loop runs SCHED_FIFO where allowed, the recorder in the background), and a clean shutdown
 on SIGINT and SIGTERM.
 
+All of a service's subscription handlers run on one dispatch thread, one at a time, in the order
+their messages arrived from the network (zenoh-python's default would give each subscription a
+Python thread of its own, and a message on one key could overtake an earlier one on another: a
+gait request the state sent after it, a push the scenario's lockstep tick). The network thread
+only queues the payload; handlers must be quick and never wait for another message.
+
 Subscriptions decode and validate with :mod:`shared.messages`; a payload that fails is counted,
 logged and explained on the error key, and the handler never sees it. A handler may itself raise
 :class:`~shared.messages.MessageError` to reject a well-formed but unacceptable request the same
@@ -20,6 +26,7 @@ import collections
 import gc
 import logging
 import os
+import queue
 import signal
 import struct
 import threading
@@ -142,6 +149,12 @@ class ServiceRuntime:
             signal.signal(signal.SIGTERM, self._on_signal)
         self.session = zenoh.open(self.settings.to_config())
         self._declared: list[Any] = []
+        # (handler, payload, key) in arrival order; None stops the dispatch thread
+        self._inbox: queue.SimpleQueue[tuple[Callable[[bytes, str], None], bytes, str] | None]
+        self._inbox = queue.SimpleQueue()
+        self._dispatch_thread = threading.Thread(target=self._dispatch_loop, name="dispatch",
+                                                 daemon=True)
+        self._dispatch_thread.start()
         self._error_pub = self.publisher(self.keys.error(service), express=False, count=False)
         self._stats_pub = self.publisher(self.keys.stats(service), express=False, count=False)
         self._token: zenoh.LivelinessToken | None = None
@@ -180,17 +193,15 @@ class ServiceRuntime:
 
     def subscribe(self, key: str, cls: type[Message] | None,
                   handler: Callable[[Any, str], None]) -> None:
-        """Call ``handler(message, key)`` for every valid message on ``key`` (on the Python
-        thread zenoh-python runs the subscriber's callbacks on).
+        """Call ``handler(message, key)`` for every valid message on ``key``, on the dispatch
+        thread, in arrival order with the service's other subscriptions (module docstring).
 
         With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
         """
 
-        def on_sample(sample: zenoh.Sample) -> None:
-            key_str = str(sample.key_expr)
+        def handle(payload: bytes, key_str: str) -> None:
             self.counters.add("msgs_in")
             try:
-                payload = sample.payload.to_bytes()
                 handler(payload if cls is None else decode(payload, cls), key_str)
             except MessageError as exc:
                 self.reject(key_str, str(exc))
@@ -198,7 +209,16 @@ class ServiceRuntime:
                 log.exception("%s: handler for %s failed", self.service, key_str)
                 self.report_error(key_str, f"internal error: {traceback.format_exc()}")
 
-        self._declared.append(self.session.declare_subscriber(key, on_sample))
+        def on_sample(sample: zenoh.Sample) -> None:  # on the network thread: queue, no more
+            self._inbox.put((handle, sample.payload.to_bytes(), str(sample.key_expr)))
+
+        self._declared.append(self.session.declare_subscriber(
+            key, zenoh.handlers.Callback(on_sample, indirect=False)))
+
+    def _dispatch_loop(self) -> None:
+        while (item := self._inbox.get()) is not None:
+            handle, payload, key_str = item
+            handle(payload, key_str)
 
     def query(self, key: str, cls: type[M], timeout_s: float = 1.0) -> M | None:
         """The first valid reply of a queryable (a latched value, e.g. the operator's gait), or
@@ -255,6 +275,9 @@ class ServiceRuntime:
                 entity.undeclare()
         except zenoh.ZError:
             pass
+        self._inbox.put(None)
+        if threading.current_thread() is not self._dispatch_thread:
+            self._dispatch_thread.join(timeout=2.0)
         self.session.close()
         log.info("%s down", self.service)
 

@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from tests.helpers import client_session, loopback_system
 from vaeloco.shared.keys import Keys
@@ -69,8 +68,8 @@ BUSY_LOOPS = 2
 
 
 def record_demo(credentials: Path, busy_loops: int = 0) -> dict[str, list[bytes]]:
-    """``vaeloco up --lockstep`` of the push scenario (every service a process, logged in
-    through the router); the raw payloads a user's session received."""
+    """``vaeloco up --lockstep`` of the push scenario with a responding monitor (every service a
+    process, logged in through the router); the raw payloads a user's session received."""
     from vaeloco.launcher import free_port, wait_for_port
 
     keys = Keys("anymal_b")
@@ -78,7 +77,7 @@ def record_demo(credentials: Path, busy_loops: int = 0) -> dict[str, list[bytes]
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
             for _ in range(busy_loops)]
     up = subprocess.Popen([sys.executable, "-m", "vaeloco.cli", "--log-level", "WARNING", "up",
-                           "--lockstep", "--scenario", "push",
+                           "--lockstep", "--scenario", "push", "--monitor-respond",
                            "--duration", f"{DEMO_S:g}", "--port", str(port),
                            "--credentials", str(credentials)], start_new_session=True)
     received: dict[str, list[bytes]] = {keys.state: [], keys.override: [], keys.gait: [],
@@ -118,14 +117,14 @@ def test_two_lockstep_demos_are_bit_identical_even_on_a_loaded_machine(tmp_path)
     assert [s.k for s in states] == list(range(round(DEMO_S * 400) + 1))
     # what steered the run happened: the scenario's gait changes and its push
     assert len(quiet[keys.gait]) > 10 and len(quiet[keys.push]) == 1
+    assert quiet[keys.override], "the responding monitor did not answer the push"
     lateral_mps = np.array([s.base_twist_base[1] for s in states])
     assert (np.abs(lateral_mps[PUSH_TICK:PUSH_TICK + 400]).max()
             > 2 * np.abs(lateral_mps[:PUSH_TICK]).max())
-    # every byte the same in the second run, made beside two busy loops. Open: loaded runs
-    # have parted at the scenario's 3 s request (a gait request handled on another thread than
-    # the state it came after) and 36 ticks after the push; until that is found, a divergence
-    # is reported as an expected failure with its tick instead of failing the suite.
+    # every byte the same in the second run, made beside two busy loops: what steered it (the
+    # gait stream, the push) and every state, through the gait changes and the push
+    for key in (keys.gait, keys.push, keys.override):
+        assert quiet[key] == loaded[key], f"{key} differs between the runs"
     a, b = quiet[keys.state], loaded[keys.state]
-    first = next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), None)
-    if first is not None or quiet[keys.gait] != loaded[keys.gait]:
-        pytest.xfail(f"the two runs part at tick {first}")
+    first = next((i for i, (x, y) in enumerate(zip(a, b, strict=True)) if x != y), None)
+    assert first is None, f"the two runs part at tick {first}"
