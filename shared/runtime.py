@@ -215,6 +215,16 @@ class ServiceRuntime:
         self._declared.append(self.session.declare_subscriber(
             key, zenoh.handlers.Callback(on_sample, indirect=False)))
 
+    def follow(self, key: str, cls: type[M], handler: Callable[[M, str], None],
+               timeout_s: float = 1.0) -> None:
+        """:meth:`subscribe` to a latched value (the operator's gait): the handler first gets
+        its current value from the queryable on ``key``, if one answers within ``timeout_s``,
+        then every update."""
+        self.subscribe(key, cls, handler)
+        current = self.query(key, cls, timeout_s)
+        if current is not None:
+            handler(current, key)
+
     def _dispatch_loop(self) -> None:
         while (item := self._inbox.get()) is not None:
             handle, payload, key_str = item

@@ -14,8 +14,10 @@ from vaeloco.shared.model_paths import DEFAULT_MODEL
 def test_every_corner_of_the_shipped_envelope_walks():
     envelope, warning = envelope_for("vae", DEFAULT_MODEL, "quadrature")
     assert warning is None
-    results = measure(envelope, CornerRunConfig(model_path=DEFAULT_MODEL), workers=2,
-                      progress=False)
+    # Shorter than `vaeloco envelope`'s runs (BENCHMARKS.md): a second of nominal trot, two at
+    # the corner (at least one whole gait cycle at the slowest corner).
+    config = CornerRunConfig(model_path=DEFAULT_MODEL, nominal_s=1.0, hold_s=2.0)
+    results = measure(envelope, config, workers=2, progress=False)
     fell = [r for r in results if not r.walked]
     assert not fell, "\n".join(f"{r.gait}: {r.fell} at {r.fell_at_s:.2f} s" for r in fell)
     assert min(r.lowest_base_m for r in results) > MIN_BASE_HEIGHT_M + 0.05

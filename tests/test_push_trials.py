@@ -9,6 +9,8 @@ from vaeloco.push_trials import PushTrial, run_push_trial
 from vaeloco.services.sim.push_limits import push_limits
 from vaeloco.shared.messages import MAX_PUSH_DURATION_S, Push
 
+OBSERVE_S = 2.0  # after the push's start: a robot that a push drops is down within ≈ 1 s
+
 
 def largest_accepted(robot: str) -> list[PushTrial]:
     """At the corner of the force and impulse limits, and the longest push at the impulse
@@ -21,11 +23,11 @@ def largest_accepted(robot: str) -> list[PushTrial]:
             for duration_s in (corner_s, MAX_PUSH_DURATION_S):
                 force = limits.horizontal_force_limit_n(duration_s)
                 trials.append(PushTrial((force * direction[0], force * direction[1], 0.0),
-                                        duration_s, state, robot=robot))
+                                        duration_s, state, robot=robot, observe_s=OBSERVE_S))
         trials.append(PushTrial((0.0, 0.0, -limits.down_force_max_n), MAX_PUSH_DURATION_S,
-                                state, robot=robot))
+                                state, robot=robot, observe_s=OBSERVE_S))
         trials.append(PushTrial((0.0, 0.0, limits.up_force_max_n), MAX_PUSH_DURATION_S, state,
-                                robot=robot))
+                                robot=robot, observe_s=OBSERVE_S))
     return trials
 
 

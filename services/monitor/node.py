@@ -46,11 +46,8 @@ class MonitorNode:
         self._override_pub = runtime.publisher(keys.override, express=True)
         self._lockstep = LockstepParticipant(runtime) if core.config.respond else None
         runtime.subscribe(keys.state, RobotState, self._on_state)
-        runtime.subscribe(keys.gait, GaitParams, self._on_gait)
         runtime.subscribe(keys.reset, Reset, self._on_reset)
-        initial = runtime.query(keys.gait, GaitParams)
-        if initial is not None:
-            self._on_gait(initial, keys.gait)
+        runtime.follow(keys.gait, GaitParams, self._on_gait)
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_state(self, state: RobotState, _key: str) -> None:

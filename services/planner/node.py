@@ -90,11 +90,8 @@ class PlannerNode:
         self._latent_pub = (None if parts.latent is None else
                             runtime.publisher(keys.latent, drop=True))
         runtime.subscribe(keys.state, RobotState, self._on_state)
-        runtime.subscribe(keys.gait, GaitParams, self._on_gait)
         runtime.subscribe(keys.reset, Reset, self._on_reset)
-        initial = runtime.query(keys.gait, GaitParams)
-        if initial is not None:
-            self._on_gait(initial, keys.gait)
+        runtime.follow(keys.gait, GaitParams, self._on_gait)
 
     # ------------------------------------------------------------------ Zenoh threads
     def _on_state(self, state: RobotState, _key: str) -> None:

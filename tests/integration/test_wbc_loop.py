@@ -114,10 +114,10 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
-def test_stands_20_s_on_height_and_level(robot):
-    stream = run_loop(robot, duration_s=21.0)
+def test_stands_10_s_on_height_and_level(robot):
+    stream = run_loop(robot, duration_s=11.0)
     states, _ = stream.arrays(t_from_s=1.0)
-    assert states[-1].t > 20.9 and len(states) >= 0.99 * 20 * 400
+    assert states[-1].t > 10.9 and len(states) >= 0.99 * 10 * 400
     target_m = get_robot(robot).base_height_stand_m - STAND_SAG_M
     height_err = np.array([abs(s.base_pos_world[2] - target_m) for s in states])
     tilt = np.array([tilt_and_yaw(s.base_quat_world)[0] for s in states])

@@ -81,14 +81,11 @@ def gait_dims(model: VaeModel, mu: np.ndarray) -> tuple[int, int]:
 def train_quick_pair(out: Path, steps: int = 300, seed: int = 0) -> dict[str, Path]:
     """A 1-minute expert dataset made now and both models (latent 6, width 32) trained on it
     for ``steps``: the whole experiment on a CI budget."""
-    from vaeloco.dataset import generate_dataset
+    from vaeloco.paper.walks import quick_dataset
     from vaeloco.shared.vae import VaeConfig
     from vaeloco.train import TrainConfig, train
 
-    data = out / "data"
-    if not (data / "dataset.json").exists():
-        generate_dataset("anymal_b", minutes=1.0, workers=1, seed=seed, out=data,
-                         episode_s=30.0, progress=False)
+    data = quick_dataset(out / "data", seed)
     paths = {}
     for name, detach in (("attached", False), ("detached", True)):
         config = TrainConfig(model=VaeConfig(latent=6, width=32, detach_bce=detach),

@@ -203,3 +203,55 @@ def bce_command(attached_path: Path, detached_path: Path | None, data: Path | No
         click.echo(f"{name} (z[{run['drive_dim']}], z[{run['trot_dim']}]): 10-90 % width "
                    f"{run['width_std']:.3f} std, {run['angle_deg']:.1f} deg off axis")
     click.echo(f"figure and numbers in {out_dir}")
+
+
+@paper.command("ablation")
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              default=None, help="The expert dataset every cell trains on.")
+@click.option("--steps", type=click.IntRange(1), default=20_000, show_default=True,
+              help="The training budget of every cell.")
+@click.option("--recipe", "recipes", type=click.Choice(["paper", "quadrature"]), multiple=True,
+              default=("paper", "quadrature"), show_default=True,
+              help="Judge with this recipe (repeat for both).")
+@click.option("--cell", "cell_names", multiple=True,
+              help="Only this cell, e.g. l6_w64 (repeat; default: the paper's whole grid).")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="Cells trained and judged at once (one thread each).")
+@click.option("--runs", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("training"), show_default=True,
+              help="Training runs whose milestone at the budget is taken for a matching cell.")
+@click.option("--quick", is_flag=True,
+              help="Two tiny cells (latent 6, widths 32 and 64), a 30 s dataset made now, "
+                   "200 steps, judged at the dataset's cadence only (CI).")
+@out_option("paper/ablation")
+def ablation_command(data: Path | None, steps: int, recipes: tuple[str, ...],
+                     cell_names: tuple[str, ...], workers: int, runs: Path, quick: bool,
+                     out_dir: Path) -> None:
+    """Table I: the latent size x width grid and the window variants, each trained to the same
+    budget and judged in closed loop (§V-C); resumable."""
+    from dataclasses import replace
+
+    from vaeloco.evaluate import EvaluationConfig
+    from vaeloco.paper import ablation as ab
+    from vaeloco.paper.walks import quick_dataset
+
+    config = ab.AblationConfig(steps=steps, recipes=recipes)
+    cells = ab.CELLS
+    if quick:
+        data = quick_dataset(out_dir / "data", minutes=0.5)
+        cells = (ab.Cell(6, 32, "-"), ab.Cell(6, 64, "F"))
+        config = replace(config, steps=200, recipes=("paper",), swings_s=(0.5,),
+                         evaluation=EvaluationConfig(warmup_s=1.0, settle_s=0.5, measure_s=2.0))
+    elif data is None:
+        raise click.UsageError("give --data DIR (made with `vaeloco dataset`), or --quick")
+    if cell_names:
+        known = {cell.name: cell for cell in cells}
+        unknown = sorted(set(cell_names) - set(known))
+        if unknown:
+            raise click.BadParameter(f"unknown cell(s) {', '.join(unknown)}; the grid: "
+                                     f"{', '.join(known)}", param_hint="--cell")
+        cells = tuple(known[name] for name in cell_names)
+    table = ab.ablation(data, out_dir, config, cells, workers=workers, runs=runs)
+    ab.write(table, out_dir)
+    click.echo(ab.markdown(table))
+    click.echo(f"figure and numbers in {out_dir}")

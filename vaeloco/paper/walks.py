@@ -38,3 +38,14 @@ def dataset_episodes(data: Path, limit: int) -> list[Episode]:
     if not paths:
         raise ValueError(f"{data}: no episode_*.npz (make one with `vaeloco dataset`)")
     return [Episode.load(p) for p in paths]
+
+
+def quick_dataset(out: Path, seed: int = 0, minutes: float = 1.0) -> Path:
+    """``minutes`` of expert trotting as two episodes in ``out``, made once: the data of the
+    experiments' ``--quick`` paths."""
+    from vaeloco.dataset import CARD_NAME, generate_dataset
+
+    if not (out / CARD_NAME).exists():
+        generate_dataset("anymal_b", minutes=minutes, workers=1, seed=seed, out=out,
+                         episode_s=30.0 * minutes, progress=False)
+    return out

@@ -2,8 +2,9 @@
 
 Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
 foot positions, base twist), never from the planner. The twist is resampled every 5 s uniformly
-from COMMAND_RANGES. ANYmal B walks 120 s (24 commands); the fast trot and ANYmal C walk 60 s
-each (12 commands), which keeps this file near 4 min of lockstep on one core.
+from COMMAND_RANGES. Each walk lasts 60 s (12 commands): ANYmal B at the dataset's gait, the fast
+trot and ANYmal C, about 3 min of lockstep on one core (the dataset's generation walks the expert
+for an hour on every regeneration; `vaeloco dataset info` reports its falls).
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from vaeloco.shared.geometry import feet_world
 from vaeloco.shared.robots import get_robot
 
 DT = TICK_S
-# The 120 s lockstep walk (~100 s on a free core) runs in the first test that uses it: room for a
-# busy machine above the suite's default 300 s.
+# The lockstep walks (~60 s each on a free core) run in the first test that uses them: room for
+# a busy machine above the suite's default 300 s.
 pytestmark = pytest.mark.timeout(900)
 
 
@@ -73,7 +74,7 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
     return Run(robot, config, recorder.episode(), fell)
 
 
-WALK_B_S = 120.0  # two minutes: long enough for a slow drift or a rare stumble to show
+WALK_B_S = 60.0  # long enough for a slow drift or a rare stumble to show
 WALK_B_FAST_S = 60.0
 WALK_C_S = 60.0
 

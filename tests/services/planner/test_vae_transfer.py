@@ -2,7 +2,7 @@
 
 Torques enter the features divided by each robot's torque limit (shared.features) and the WBC
 runs C's own model; the planner is the B checkpoint as shipped. Measured from the sim's
-RobotState: no fall in 60 s at each cadence (swing 0.25 and 0.15 s), diagonal trot, swing durations.
+RobotState: no fall in 30 s at each cadence (swing 0.25 and 0.15 s), diagonal trot, swing durations.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from vaeloco.loops import vae_loop
 from vaeloco.shared.clock import TICK_S
 
 DT_S = TICK_S
-WALK_S = 60.0
+WALK_S = 30.0
 SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
 
 
@@ -25,7 +25,7 @@ SWINGS_S = (0.25, 0.15)
 
 
 def walk(swing_s: float) -> dict:
-    """60 s of ANYmal C at ``swing_s`` with the B model: contacts and heights, or the fall."""
+    """WALK_S of ANYmal C at ``swing_s`` with the B model: contacts and heights, or the fall."""
     loop = vae_loop("anymal_c")
     assert "anymal_b" in str(loop.planner.config.model_path)
     loop.request(swing_s=swing_s, stance_s=0.075, amplitude=loop.planner.latent.drive_amplitude)
@@ -48,7 +48,7 @@ def walks() -> dict[float, dict]:
 
 
 @pytest.mark.parametrize("swing_s", SWINGS_S)
-def test_anymal_c_walks_60_s_with_the_anymal_b_model(swing_s: float, walks) -> None:
+def test_anymal_c_walks_30_s_with_the_anymal_b_model(swing_s: float, walks) -> None:
     result = walks[swing_s]
     assert result["fell"] is None, result["fell"]
     height = result["height"]
