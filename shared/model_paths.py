@@ -14,3 +14,16 @@ MODELS_DIR = Path(str(files("vaeloco.models")))
 # too: 14 s in place at swing 0.25 s, measured 0.229 s.)
 DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
 ORIGINAL_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"  # the paper's size (Table I "O")
+REPOSITORY_DIR = MODELS_DIR.parent  # in a checkout; in an installed wheel, the site-packages
+
+
+def path_for_results(path: str | Path) -> str:
+    """How a result file names a model or a log: relative to the repository (or else to the
+    working directory) when it lies inside, so committed results name no machine's folders."""
+    path = Path(path).resolve()
+    for base in (REPOSITORY_DIR, Path.cwd()):
+        try:
+            return str(path.relative_to(base.resolve()))
+        except ValueError:
+            continue
+    return str(path)

@@ -622,7 +622,7 @@ def envelope_command(model_path: Path | None, robot: str, recipe: str,
 
     from vaeloco.envelope import CornerRunConfig, markdown_table, measure, summary
     from vaeloco.services.operator.envelope import envelope_for, envelope_path
-    from vaeloco.shared.model_paths import DEFAULT_MODEL
+    from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 
     model_path = model_path or DEFAULT_MODEL
     candidate, _ = envelope_for("vae", model_path, recipe)
@@ -644,7 +644,8 @@ def envelope_command(model_path: Path | None, robot: str, recipe: str,
     walked = sum(r.walked for r in results)
     out_dir = out_dir or Path("runs") / "envelope" / f"{model_path.parent.name}_{recipe}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    record = {"envelope": candidate.to_json(), "config": dataclasses.asdict(config),
+    record = {"envelope": candidate.to_json(),
+              "config": {**dataclasses.asdict(config), "model_path": path_for_results(model_path)},
               **summary(results)}
     (out_dir / "corners.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     (out_dir / "corners.md").write_text(table + "\n")

@@ -38,7 +38,7 @@ from vaeloco import gait_metrics
 from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
-from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 from vaeloco.shared.vae_model import load_model
 
 DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the dataset (§IV-A)
@@ -274,7 +274,7 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
     model = load_model(model_path)
     latent = model.latent
     return {
-        "model": str(model_path), "model_steps": model.card.get("steps"),
+        "model": path_for_results(model_path), "model_steps": model.card.get("steps"),
         "config": asdict(config),
         "walks_swing_range_s": walking_range(rows["swings"]),
         "walks_at_s": walking,

@@ -27,6 +27,7 @@ import numpy as np
 from vaeloco.evaluate import EvaluationConfig, swing_row, walking_range
 from vaeloco.paper.results import write_results
 from vaeloco.shared.features import N_STATES, STRIDE_TICKS
+from vaeloco.shared.model_paths import path_for_results
 
 PAPER = ("Table I: latent 6 walks at widths 128, 192 and 256, not at 64 or 96; latent 29, 61 "
          "and 125 walk at width 256; N = 60 (0.3 s window) does not learn the gait phase; "
@@ -128,7 +129,7 @@ def run_cell(cell: Cell, config: AblationConfig, data: Path, out_dir: Path,
         model_path = train(data, cell_dir / "model", train_config(cell, config),
                            name=f"ablation_{cell.name}", progress=False)
     card = load_model(model_path).card
-    result = {"cell": asdict(cell), "name": cell.name, "model": _repo_relative(model_path),
+    result = {"cell": asdict(cell), "name": cell.name, "model": path_for_results(model_path),
               "source": source, "steps": card.get("steps"), "wall_s": card.get("wall_s"),
               "val_total": card.get("val", {}).get("val_total"),
               "val_contact_accuracy": card.get("val", {}).get("val_contact_accuracy"),
@@ -140,14 +141,6 @@ def run_cell(cell: Cell, config: AblationConfig, data: Path, out_dir: Path,
 
 def _config_dict(config: AblationConfig) -> dict[str, Any]:
     return json.loads(json.dumps(asdict(config), default=float))
-
-
-def _repo_relative(path: Path) -> str:
-    path = Path(path).resolve()
-    try:
-        return str(path.relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
 
 
 def _run_cell_job(job: tuple[Cell, AblationConfig, Path, Path, Path]) -> dict[str, Any]:
@@ -175,7 +168,7 @@ def ablation(data: Path, out_dir: Path, config: AblationConfig = AblationConfig(
     bar.close()
     order = [cell.name for cell in cells]
     results.sort(key=lambda r: order.index(r["name"]))
-    return {"paper": PAPER, "config": _config_dict(config), "data": _repo_relative(data),
+    return {"paper": PAPER, "config": _config_dict(config), "data": path_for_results(data),
             "cells": results}
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 
 model_option = click.option("--model", "model_path", default=DEFAULT_MODEL, show_default=True,
                             type=click.Path(exists=True, dir_okay=False, path_type=Path),
@@ -50,7 +50,7 @@ def receptive_field_command(model_path: Path, data: Path | None, quick: bool,
                                     windows_per_episode=128 if quick else 512)
     except ValueError as exc:
         raise click.ClickException(str(exc)) from None
-    result["model"] = str(model_path)
+    result["model"] = path_for_results(model_path)
     rf.write(result, out_dir)
     for name, info in result["dims"].items():
         shares = ", ".join(f"{g} {v:.0%}" for g, v in sorted(info["group_share"].items(),
@@ -197,7 +197,8 @@ def bce_command(attached_path: Path, detached_path: Path | None, data: Path | No
     robot = attached.card.get("robot", "anymal_b")
     result = bd.compare(models, [expert_walk(robot, seconds=6.0 if quick else 12.0)], robot,
                         windows_per_episode=256 if quick else 1024)
-    result["models"] = {"attached": str(attached_path), "detached": str(detached_path)}
+    result["models"] = {"attached": path_for_results(attached_path),
+                        "detached": path_for_results(detached_path)}
     bd.write(result, out_dir)
     for name, run in result["runs"].items():
         click.echo(f"{name} (z[{run['drive_dim']}], z[{run['trot_dim']}]): 10-90 % width "

@@ -30,7 +30,7 @@ from vaeloco.paper.walks import PLAN_FIELDS, plan_row_extras  # noqa: E402
 from vaeloco.shared import zmp  # noqa: E402
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S, ticks_in  # noqa: E402
 from vaeloco.shared.episodes import Episode, EpisodeRecorder  # noqa: E402
-from vaeloco.shared.model_paths import DEFAULT_MODEL  # noqa: E402
+from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results  # noqa: E402
 from vaeloco.shared.robots import get_robot  # noqa: E402
 
 PAPER = {"swing_range_ms": [125.0, 312.5], "full_support_min_ms": 19.4,
@@ -104,7 +104,7 @@ def gait_statistics(dataset: list[Episode], robot: str, swings_s: tuple[float, .
         runs[f"vae_swing_{swing_s:g}"] = {**statistics(episode, robot),
                                           "commanded_swing_s": swing_s,
                                           "fell": episode.meta.get("fell")}
-    return {"paper": PAPER, "seconds_per_cadence": seconds, "model": str(model_path),
+    return {"paper": PAPER, "seconds_per_cadence": seconds, "model": path_for_results(model_path),
             "recipe": "quadrature", "runs": runs}
 
 

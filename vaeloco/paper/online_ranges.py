@@ -30,7 +30,7 @@ from vaeloco.paper.results import write_results  # noqa: E402
 from vaeloco.shared.clock import TICK_S, ticks_in  # noqa: E402
 from vaeloco.shared.episodes import Episode, EpisodeRecorder  # noqa: E402
 from vaeloco.shared.geometry import feet_world, rotation_matrix_from_quat_wxyz, yaw_of  # noqa: E402
-from vaeloco.shared.model_paths import DEFAULT_MODEL  # noqa: E402
+from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results  # noqa: E402
 from vaeloco.shared.robots import get_robot  # noqa: E402
 
 PAPER = {"full_support_ms": [19.4, 325.0], "swing_ms": [125.0, 312.5]}
@@ -114,7 +114,7 @@ def online_ranges(sweeps: Sweeps, model_path: Path = DEFAULT_MODEL,
         + [("amplitude_scale", a, {}) for a in sweeps.amplitude_scale]
         + [("vx_mps", v, {"vx": v}) for v in sweeps.vx_mps])
     result: dict[str, Any] = {"paper": PAPER, "nominal_swing_s": NOMINAL_SWING_S,
-                              "model": str(model_path), "recipe": "quadrature",
+                              "model": path_for_results(model_path), "recipe": "quadrature",
                               "sweeps": {"stance_s": [], "amplitude_scale": [], "vx_mps": []}}
     amplitude = None
     for sweep, value, request in tqdm(points, desc="online ranges", unit="run"):

@@ -25,7 +25,7 @@ from vaeloco.loops import WalkConfig, walk_loop  # noqa: E402
 from vaeloco.paper.results import write_results  # noqa: E402
 from vaeloco.services.monitor.core import MonitorConfig  # noqa: E402
 from vaeloco.shared.clock import ticks_in  # noqa: E402
-from vaeloco.shared.model_paths import DEFAULT_MODEL  # noqa: E402
+from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results  # noqa: E402
 from vaeloco.shared.robots import LEGS  # noqa: E402
 
 PAPER = {"threshold": 11.0, "swing_ms": [250.0, 125.0], "recovery_steps": [3, 4]}
@@ -77,7 +77,7 @@ def push_latent(force_n: float, push_at_s: float = 3.0, after_s: float = 3.0,
     runs = {name: push_run(force_n, respond, push_at_s, after_s, model_path)
             for name, respond in (("constant", False), ("reactive", True))}
     return {"paper": PAPER, "force_n": force_n, "push_duration_s": PUSH_DURATION_S,
-            "model": str(model_path), "runs": runs}
+            "model": path_for_results(model_path), "runs": runs}
 
 
 def plot(result: dict[str, Any], path: Path) -> None:

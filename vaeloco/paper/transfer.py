@@ -20,6 +20,7 @@ import numpy as np
 
 from vaeloco import log
 from vaeloco.paper.results import write_results
+from vaeloco.shared.model_paths import path_for_results
 
 ROBOTS = ("anymal_b", "anymal_c")
 MODES = ("realtime", "lockstep")
@@ -61,7 +62,7 @@ def walking_samples(path: Path) -> dict[str, Any]:
     return {"kl": np.asarray(elbo["kl"], dtype=float)[keep],
             "recon": np.asarray(elbo["recon"], dtype=float)[keep],
             "deadline_misses": int(np.asarray(stats["deadline_misses"])[-1]),
-            "ticks": int(len(states)), "mcap": str(path)}
+            "ticks": int(len(states)), "mcap": path_for_results(path)}
 
 
 def transfer(seconds: float, out_dir: Path, modes: tuple[str, ...] = MODES) -> dict[str, Any]:
