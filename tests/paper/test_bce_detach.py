@@ -1,7 +1,7 @@
 """`vaeloco paper bce --quick`: two models that differ only in detach_bce, trained on the same
 fresh data, and the map of each one's stance boundary over its gait dims.
 
-Which boundary is crisper is not asserted here: at this budget (300 steps, width 32, 1 min of
+Which boundary is crisper is not asserted here: at this budget (300 steps, width 32, 30 s of
 data) it goes either way with the seed (BENCHMARKS.md); the paper's comparison is at the full
 budget (`vaeloco paper bce --data ...`)."""
 

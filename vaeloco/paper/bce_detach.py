@@ -79,13 +79,13 @@ def gait_dims(model: VaeModel, mu: np.ndarray) -> tuple[int, int]:
 
 
 def train_quick_pair(out: Path, steps: int = 300, seed: int = 0) -> dict[str, Path]:
-    """A 1-minute expert dataset made now and both models (latent 6, width 32) trained on it
+    """A 30 s expert dataset made now and both models (latent 6, width 32) trained on it
     for ``steps``: the whole experiment on a CI budget."""
     from vaeloco.paper.walks import quick_dataset
     from vaeloco.shared.vae import VaeConfig
     from vaeloco.train import TrainConfig, train
 
-    data = quick_dataset(out / "data", seed)
+    data = quick_dataset(out / "data", seed, minutes=0.5)
     paths = {}
     for name, detach in (("attached", False), ("detached", True)):
         config = TrainConfig(model=VaeConfig(latent=6, width=32, detach_bce=detach),

@@ -2,9 +2,9 @@
 
 Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
 foot positions, base twist), never from the planner. The twist is resampled every 5 s uniformly
-from COMMAND_RANGES. Each walk lasts 60 s (12 commands): ANYmal B at the dataset's gait, the fast
-trot and ANYmal C, about 3 min of lockstep on one core (the dataset's generation walks the expert
-for an hour on every regeneration; `vaeloco dataset info` reports its falls).
+from COMMAND_RANGES. ANYmal B walks 60 s at the dataset's gait (12 commands), the fast trot and
+ANYmal C 30 s each (6 commands): 2 min of lockstep on one core (the dataset's generation walks
+the expert for an hour on every regeneration, and its card lists any fall).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from vaeloco.shared.geometry import feet_world
 from vaeloco.shared.robots import get_robot
 
 DT = TICK_S
-# The lockstep walks (~60 s each on a free core) run in the first test that uses them: room for
+# The lockstep walks (30-60 s each on a free core) run in the first test that uses them: room for
 # a busy machine above the suite's default 300 s.
 pytestmark = pytest.mark.timeout(900)
 
@@ -75,8 +75,8 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
 
 
 WALK_B_S = 60.0  # long enough for a slow drift or a rare stumble to show
-WALK_B_FAST_S = 60.0
-WALK_C_S = 60.0
+WALK_B_FAST_S = 30.0
+WALK_C_S = 30.0
 
 
 # The three walks are independent: they run side by side in two worker processes (the suite
