@@ -25,6 +25,7 @@ from vaeloco.credentials import make
 from vaeloco.gait_metrics import swing_runs
 from vaeloco.launcher import free_port
 from vaeloco.report import DT_S, load_run
+from vaeloco.services.recorder.spool import SPOOL_SUFFIX
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import GaitParams, RobotState, decode
 from vaeloco.shared.model_paths import DEFAULT_MODEL
@@ -166,6 +167,8 @@ def test_compose_up_walks_takes_gait_from_the_host_and_restarts_a_killed_service
     assert not sh("docker", "ps", "-aq", "--filter", f"label=com.docker.compose.project="
                   f"{stack.project}").stdout.strip(), "containers left behind"
 
+    spools = sorted(p.name for p in tmp_path.glob(f"*{SPOOL_SUFFIX}"))
+    assert not spools, f"the recorder's log form did not finish (spool kept): {spools}"
     (mcap,) = tmp_path.glob("*.mcap")
     run = load_run(mcap)
     height = run.states["base_pos_world"][:, 2]
