@@ -183,8 +183,8 @@ def verdict(result: dict[str, Any], recipe: str) -> str:
 
 def markdown(table: dict[str, Any]) -> str:
     recipes = table["config"]["recipes"]
-    head = ["cell", "paper", *[f"ours, {r} recipe" for r in recipes], "steps", "held-out loss",
-            "contact accuracy", "model"]
+    head = ["cell", "paper", *[f"ours, {r} recipe" for r in recipes], "steps", "steps/s",
+            "held-out loss", "contact accuracy", "model"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table["cells"]:
         c = r["cell"]
@@ -193,8 +193,10 @@ def markdown(table: dict[str, Any]) -> str:
             label += f", N {c['n_states']}, {400 // c['stride']} Hz"
         loss = r["val_total"]
         accuracy = r["val_contact_accuracy"]
+        rate = r["steps"] / r["wall_s"] if r.get("wall_s") else None
         lines.append("| " + " | ".join([
             label, c["paper"], *[verdict(r, recipe) for recipe in recipes], str(r["steps"]),
+            f"{rate:.0f}" if rate else "–",
             f"{loss:.2f}" if loss is not None else "–",
             f"{accuracy:.3f}" if accuracy is not None else "–", r["source"]]) + " |")
     return "\n".join(lines) + "\n"
