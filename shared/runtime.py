@@ -192,11 +192,12 @@ class ServiceRuntime:
         return Publisher(pub, self.counters if count else None)
 
     def subscribe(self, key: str, cls: type[Message] | None,
-                  handler: Callable[[Any, str], None]) -> None:
+                  handler: Callable[[Any, str], None]) -> Callable[[bytes, str], None]:
         """Call ``handler(message, key)`` for every valid message on ``key``, on the dispatch
         thread, in arrival order with the service's other subscriptions (module docstring).
 
         With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
+        Returns what the dispatch thread calls with a payload (decode, validate, handle).
         """
 
         def handle(payload: bytes, key_str: str) -> None:
@@ -214,16 +215,18 @@ class ServiceRuntime:
 
         self._declared.append(self.session.declare_subscriber(
             key, zenoh.handlers.Callback(on_sample, indirect=False)))
+        return handle
 
     def follow(self, key: str, cls: type[M], handler: Callable[[M, str], None],
                timeout_s: float = 1.0) -> None:
         """:meth:`subscribe` to a latched value (the operator's gait): the handler first gets
-        its current value from the queryable on ``key``, if one answers within ``timeout_s``,
-        then every update."""
-        self.subscribe(key, cls, handler)
-        current = self.query(key, cls, timeout_s)
-        if current is not None:
-            handler(current, key)
+        its current value from the queryable on ``key``, if one answers within ``timeout_s``
+        (through the dispatch thread, so in order with the updates), then every update."""
+        handle = self.subscribe(key, cls, handler)
+        for reply in self.session.get(key, timeout=timeout_s):
+            if reply.ok is not None:
+                self._inbox.put((handle, reply.ok.payload.to_bytes(), key))
+                break
 
     def _dispatch_loop(self) -> None:
         while (item := self._inbox.get()) is not None:

@@ -74,3 +74,66 @@ def test_a_handler_bug_is_an_internal_error_and_a_bad_request_a_rejection():
         assert reason.startswith("internal error: Traceback") and bug in reason, reason
         assert "in handler" in reason  # the traceback names the failing function
     assert last.msgs_in == 5 and last.msgs_rejected == 1  # only the MessageError is a rejection
+
+
+def _runtime(endpoint: str):
+    from vaeloco.shared.runtime import ServiceRuntime
+    from vaeloco.shared.zenoh_settings import ZenohSettings
+
+    return ServiceRuntime("planner", "anymal_b", ZenohSettings(mode="client", connect=(endpoint,),
+                                                               listen=()),
+                          install_signal_handlers=False)
+
+
+def test_a_services_handlers_run_one_at_a_time_in_arrival_order_across_keys():
+    """Messages sent alternately on two keys are handled in the order they were sent, all on
+    one thread (what makes lockstep runs repeat: a gait request is never handled after the state
+    that came after it)."""
+    keys = Keys("anymal_b")
+    with loopback_system() as procs:
+        runtime = _runtime(procs.endpoint)
+        handled: list[tuple[str, float]] = []
+        threads: set[int] = set()
+
+        def handler(gait, key) -> None:
+            threads.add(threading.get_ident())
+            handled.append((key, gait.swing_s))
+            time.sleep(0.001)  # a handler that takes a while: later messages queue behind it
+
+        runtime.subscribe(keys.gait, GaitParams, handler)
+        runtime.subscribe(keys.gait_set, GaitParams, handler)
+        session = client_session(procs.endpoint)
+        time.sleep(1.0)  # the subscriptions known to the router
+        sent = [(keys.gait if i % 2 == 0 else keys.gait_set, 0.1 + 0.001 * i) for i in range(200)]
+        publishers = {key: session.declare_publisher(key) for key in (keys.gait, keys.gait_set)}
+        for key, swing_s in sent:
+            publishers[key].put(encode(GaitParams(swing_s=swing_s)))
+        deadline = time.monotonic() + 10.0
+        while len(handled) < len(sent) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        session.close()
+        runtime.close()
+    assert handled == sent
+    assert len(threads) == 1
+
+
+def test_follow_hands_the_latched_value_first_then_every_update():
+    keys = Keys("anymal_b")
+    with loopback_system() as procs:
+        session = client_session(procs.endpoint)
+        latched = session.declare_queryable(
+            keys.gait, lambda query: query.reply(keys.gait, encode(GaitParams(swing_s=0.3))))
+        time.sleep(1.0)
+        runtime = _runtime(procs.endpoint)
+        handled: list[float] = []
+        runtime.follow(keys.gait, GaitParams, lambda gait, _key: handled.append(gait.swing_s))
+        time.sleep(0.5)
+        for swing_s in (0.2, 0.25):
+            session.put(keys.gait, encode(GaitParams(swing_s=swing_s)))
+        deadline = time.monotonic() + 10.0
+        while len(handled) < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        runtime.close()
+        latched.undeclare()
+        session.close()
+    assert handled == [0.3, 0.2, 0.25]
