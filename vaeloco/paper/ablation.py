@@ -178,6 +178,8 @@ def verdict(result: dict[str, Any], recipe: str) -> str:
     if not judged["walks"]:
         return "F"
     low, high = judged["swing_range_s"]
+    if low == high:
+        return f"T ({1e3 * low:.0f} ms only)"
     return f"T ({1e3 * low:.0f}–{1e3 * high:.0f} ms)"
 
 
