@@ -4,6 +4,7 @@ editable install and the Docker image all load the same files from any working d
 
 from __future__ import annotations
 
+import os
 from importlib.resources import files
 from pathlib import Path
 
@@ -20,10 +21,10 @@ REPOSITORY_DIR = MODELS_DIR.parent  # in a checkout; in an installed wheel, the 
 def path_for_results(path: str | Path) -> str:
     """How a result file names a model or a log: relative to the repository (or else to the
     working directory) when it lies inside, so committed results name no machine's folders."""
-    path = Path(path).resolve()
+    path = Path(os.path.abspath(path))  # not resolved: a link into the repository keeps its name
     for base in (REPOSITORY_DIR, Path.cwd()):
         try:
-            return str(path.relative_to(base.resolve()))
+            return str(path.relative_to(os.path.abspath(base)))
         except ValueError:
             continue
     return str(path)
