@@ -85,12 +85,13 @@ class LockstepBarrier:
         self._cond = cond or threading.Condition()
         # live participant -> newest tick handled (-1: following, none yet; -2: not following)
         self._done: dict[str, int] = {}
-        self._token = runtime.session.liveliness().declare_token(keys.lockstep("sim"))
+        # through the runtime's dispatch: a tick is never seen before what its sender sent
+        # ahead of it (the scenario's push). Declared before the token: a participant answers
+        # the token at once with ``tick -1``, which must find this subscriber in place.
+        runtime.subscribe(keys.ticks_done, TickDone, self._on_done)
         self._participants_sub = runtime.session.liveliness().declare_subscriber(
             keys.lockstep_participants, self._on_participant, history=True)
-        # through the runtime's dispatch: a tick is never seen before what its sender sent
-        # ahead of it (the scenario's push)
-        runtime.subscribe(keys.ticks_done, TickDone, self._on_done)
+        self._token = runtime.session.liveliness().declare_token(keys.lockstep("sim"))
 
     def _on_participant(self, sample: zenoh.Sample) -> None:
         service = _service_of_token(sample.key_expr)

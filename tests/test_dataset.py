@@ -37,10 +37,10 @@ def test_same_seed_gives_identical_episodes(two_runs):
         assert set(a.arrays) == set(b.arrays)
         for key in EXACT:
             assert np.array_equal(a[key], b[key]), key
-        # Floating point: equal but for the last bits (numpy, pinocchio and proxsuite pick SIMD
-        # paths by memory alignment, which varies between processes); the loop damps them.
+        # Floating point too, to the bit: proxsuite's portable build (shared/proxqp.py) solves
+        # the same way wherever the heap put its workspace.
         for key in set(a.arrays) - set(EXACT):
-            np.testing.assert_allclose(a[key], b[key], rtol=0.0, atol=1e-6, err_msg=key)
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     # Different episodes are different (seeded from (seed, index)).
     e0, e1 = Episode.load(first / files[0]), Episode.load(first / files[1])
     assert not np.array_equal(e0["command_twist"], e1["command_twist"])

@@ -33,7 +33,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
+
+from vaeloco.shared.proxqp import proxqp
 
 GRAVITY_MPS2 = 9.81
 _EYE2 = np.eye(2)
@@ -146,7 +147,7 @@ class BaseMotionPlanner:
 
     def __init__(self, config: BaseMotionConfig) -> None:
         self.config = config
-        self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
+        self._qps: dict[tuple[int, int], proxqp.dense.QP] = {}
         self.constrained_solves = 0  # how often the bounds were active (the QP was needed)
 
     def plan(self, com_xy: np.ndarray, com_vel_xy: np.ndarray, phases: list[SupportPhase],
@@ -170,7 +171,7 @@ class BaseMotionPlanner:
         n, m = a.shape[1], c.shape[0]
         qp = self._qps.get((n, m))
         if qp is None:
-            qp = proxsuite.proxqp.dense.QP(n, 0, m)
+            qp = proxqp.dense.QP(n, 0, m)
             qp.settings.eps_abs = 1e-7
             qp.settings.max_iter = 500
             qp.settings.verbose = False

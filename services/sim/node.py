@@ -32,6 +32,9 @@ from vaeloco.shared.runtime import ServiceRuntime
 log = logging.getLogger("vaeloco.sim")
 CATCH_UP_LIMIT_S = 0.1  # further behind than this, real time re-anchors instead of racing
 STARTUP_WAIT_S = 2.0  # how long the first state waits for the network to know its subscribers
+# Lockstep: how long the first state waits for every participant to say it follows. Long: one that
+# starts late on a loaded machine would otherwise miss what it decides at the first ticks.
+LOCKSTEP_FOLLOW_WAIT_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -150,9 +153,10 @@ class SimNode:
         if not self._state_pub.wait_for_subscribers(STARTUP_WAIT_S):
             log.info("no subscriber to %s after %.0f s: starting anyway", runtime.keys.state,
                      STARTUP_WAIT_S)
-        if self._barrier is not None and not self._barrier.wait(-1, STARTUP_WAIT_S):
-            log.info("lockstep: %s not following after %.0f s: starting anyway",
-                     ", ".join(self._barrier.behind(-1)), STARTUP_WAIT_S)
+        if self._barrier is not None and not self._barrier.wait(-1, LOCKSTEP_FOLLOW_WAIT_S):
+            runtime.report_error(runtime.keys.state,
+                                 f"lockstep: {', '.join(self._barrier.behind(-1))} not following "
+                                 f"after {LOCKSTEP_FOLLOW_WAIT_S:.0f} s: starting anyway")
         self._state_pub.put(core.state)
         next_tick_s = time.monotonic() + dt_s
         while runtime.running and (max_ticks is None or core.k < max_ticks):

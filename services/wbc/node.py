@@ -2,7 +2,8 @@
 
 One command per state, computed as soon as the state arrives. The plan's arrival is stamped with
 the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
-lockstep the WBC also waits (bounded) for the plan of the same tick while a planner is alive, so
+lockstep the WBC also waits for the plan of the same tick for as long as a planner is alive (a
+slow first VAE plan on a loaded machine included; reported after ``LOCKSTEP_PLAN_REPORT_S``), so
 runs repeat exactly. No state for ``STATE_TIMEOUT_S`` (lockstep: ``LOCKSTEP_STATE_TIMEOUT_S``)
 makes it command damping and say so; a ``sim/reset`` clears it. A state sent again (a lockstep
 sim that waited too long for someone) gets the command already sent for it, not a second solve:
@@ -28,7 +29,7 @@ STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trust
 # Lockstep: the sim waits for each command, so a slow tick on a loaded machine is not a fault;
 # longer than the sim's resend of a state whose command did not come (SimNodeConfig, 1 s).
 LOCKSTEP_STATE_TIMEOUT_S = 5.0
-LOCKSTEP_PLAN_WAIT_S = 1.0
+LOCKSTEP_PLAN_REPORT_S = 1.0  # a plan this late in lockstep is reported (and still waited for)
 STOP_POLL_S = 0.1
 
 
@@ -61,6 +62,24 @@ class WbcNode:
     def _on_plan(self, plan: Plan, _key: str) -> None:
         latest = self._states.peek()
         self._plans.put((plan, latest.t if latest is not None else 0.0))
+
+    def _wait_for_plan(self, k: int) -> None:
+        """Lockstep: until the plan for state ``k`` is in, the planner dies or we stop.
+
+        Not bounded: a command made from an older plan would be a different run. A plan lost on
+        the way comes again with the sim's resend of the state (the planner answers a repeated
+        state with the plan it made for it)."""
+        waited_s = 0.0
+        reported = False
+        while self.runtime.running and self._planner_alive.is_set():  # a dead planner: no wait
+            if self._plans.wait_for(lambda item: item[0].k >= k, timeout_s=STOP_POLL_S):
+                return
+            waited_s += STOP_POLL_S
+            if waited_s >= LOCKSTEP_PLAN_REPORT_S and not reported:
+                self.runtime.report_error(self.runtime.keys.plan,
+                                          f"lockstep: no plan for tick {k} after "
+                                          f"{LOCKSTEP_PLAN_REPORT_S:.0f} s; waiting")
+                reported = True
 
     def run(self) -> None:
         runtime = self.runtime
@@ -95,9 +114,8 @@ class WbcNode:
                 self._command_pub.put(last_command)  # the same state again
                 continue
             last_state = state
-            if self.lockstep and self._planner_alive.is_set():  # a dead planner is not waited on
-                self._plans.wait_for(lambda item, k=state.k: item[0].k >= k,
-                                     timeout_s=LOCKSTEP_PLAN_WAIT_S)
+            if self.lockstep:
+                self._wait_for_plan(state.k)
             latest = self._plans.peek()
             plan, received_t_s = latest if latest is not None else (None, None)
             out = self.core.step(state, plan, received_t_s)

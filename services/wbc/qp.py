@@ -28,16 +28,16 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 
 from vaeloco.services.wbc import qp_blocks
 from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.model import NV, WholeBodyModel
 from vaeloco.services.wbc.qp_blocks import NJ, ContactSetProblem
+from vaeloco.shared.proxqp import proxqp
 from vaeloco.shared.robots import NUM_LEGS
 
-InitialGuess = proxsuite.proxqp.InitialGuess
-_SOLVED_NAME = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED.name
+InitialGuess = proxqp.InitialGuess
+_SOLVED_NAME = proxqp.QPSolverOutput.PROXQP_SOLVED.name
 _LEVEL1_REGULARISATION = 1e-6  # makes level 1 strictly convex; relative to task weights ~1e2
 
 
@@ -70,7 +70,7 @@ class _Slot:
     """One proxsuite QP object of fixed dimensions, reused and warm-started."""
 
     def __init__(self, n: int, n_eq: int, n_in: int, config: WbcConfig) -> None:
-        self.qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
+        self.qp = proxqp.dense.QP(n, n_eq, n_in)
         settings = self.qp.settings
         settings.eps_abs = config.eps_abs
         settings.eps_rel = 0.0
