@@ -33,7 +33,7 @@ import zenoh
 
 from bench.common import percentiles_ms, save
 from tests.helpers import loopback_system, wait_alive
-from vaeloco.shared.clock import ticks_in
+from vaeloco.shared.clock import CONTROL_RATE_HZ, ticks_in
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Stats, decode
 from vaeloco.shared.runtime import send_time_ns
@@ -86,7 +86,7 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             k = obj["k"]
             if name == "state" and k == 0:
                 meter.start()
-            elif name == "state" and k == ticks - 20:  # before the sim stops and exits
+            elif name == "state" and k >= ticks - 20:  # before the sim stops and exits
                 meter.stop()
             with lock:
                 sent[name][k] = send_time_ns(sample)
@@ -94,13 +94,21 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
                     heights.append(float(np.frombuffer(obj["base_pos_world"]["data"])[2]))
         return on_sample
 
+    own: dict[str, Stats] = {}  # each service's newest heartbeat: its own loop timer
+
+    def on_stats(sample: zenoh.Sample) -> None:
+        heartbeat = decode(sample.payload.to_bytes(), Stats)
+        if heartbeat.service == "sim":
+            stats.append(heartbeat)
+        if not meter.cores:  # while the robot runs: a timer after the sim stopped is empty
+            own[heartbeat.service] = heartbeat
+
     with loopback_system() as procs, tempfile.TemporaryDirectory() as runs:
         session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
         subs = [session.declare_subscriber(keys.state, stamp("state")),
                 session.declare_subscriber(keys.plan, stamp("plan")),
                 session.declare_subscriber(keys.command, stamp("command")),
-                session.declare_subscriber(keys.stats("sim"), lambda s: stats.append(
-                    decode(s.payload.to_bytes(), Stats)))]
+                session.declare_subscriber(keys.all_stats, on_stats)]
         services = [("recorder", ["--out", str(Path(runs))]),
                     ("operator", ["--planner-mode", planner_mode]), ("wbc", []),
                     ("planner", ["--planner-mode", planner_mode])]
@@ -140,6 +148,11 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
             "min_base_height_m": min(heights) if heights else None,
             "cpu_cores": meter.cores, "cpu_cores_total": sum(meter.cores.values()),
+            # per tick: the process's CPU beside its own timer (the core's work, last heartbeat)
+            "cpu_ms_per_tick": {name: 1e3 * cores / CONTROL_RATE_HZ
+                                for name, cores in meter.cores.items()},
+            "own_loop_ms": {name: {"p50_ms": h.loop_p50_ms, "p99_ms": h.loop_p99_ms}
+                            for name, h in own.items()},
             "sleep_floor": floor_result}
 
 
@@ -165,6 +178,9 @@ def main() -> None:
     print(f"CPU {r['cpu_cores_total']:.2f} cores: " + ", ".join(
         f"{name} {cores:.2f}" for name, cores in sorted(r["cpu_cores"].items(),
                                                         key=lambda item: -item[1])))
+    print("CPU per tick vs the service's own timer (p50): " + ", ".join(
+        f"{name} {r['cpu_ms_per_tick'][name]:.2f} / {own['p50_ms']:.2f} ms"
+        for name, own in sorted(r["own_loop_ms"].items()) if name in r["cpu_ms_per_tick"]))
     name = f"loop_{args.robot}_{args.planner_mode}{'_walk' if args.walk else ''}"
     save(name, r | {"robot": args.robot, "planner_mode": args.planner_mode, "walk": args.walk,
                     "swing_s": args.swing if args.walk else None})

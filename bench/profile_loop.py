@@ -1,8 +1,10 @@
 """Where each service's CPU goes inside the running loop: ``bench.loop``'s real-time walk with
-py-spy sampling every process at once, native frames included (py-spy pauses a process for
-each native sample, so the loop's own numbers in this run are worse than ``bench.loop``'s).
+py-spy sampling every process at once. py-spy runs SCHED_FIFO above the control loop (below, the
+real-time services starve it: 39 samples of the WBC's 12 s); it pauses a process briefly for each
+sample (so its idle time is told apart from its work), and ``--native`` adds native frames; the
+loop's own numbers in this run are therefore worse than ``bench.loop``'s.
 
-    python -m bench.profile_loop [--seconds 20] [--profile-s 10] [--top 12]
+    python -m bench.profile_loop [--seconds 20] [--profile-s 10] [--top 12] [--native]
 
 For each process: the samples' share by the innermost Python or native function (self) and by
 every function on the stack (inclusive), from py-spy's raw collapsed stacks, kept in
@@ -23,6 +25,7 @@ from bench.common import RESULTS_DIR, save
 from bench.loop import measure
 
 PY_SPY = str(Path(sys.executable).with_name("py-spy"))
+PY_SPY_PRIORITY = 80  # SCHED_FIFO, above the sim's 60 (the sleep floor's 90 stays above it)
 
 
 def summarise(raw: Path, top: int) -> dict:
@@ -53,6 +56,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--profile-s", type=float, default=10.0)
     parser.add_argument("--top", type=int, default=12)
+    parser.add_argument("--native", action="store_true", help="native frames (pauses the process)")
+    parser.add_argument("--gil", action="store_true",
+                        help="only the thread holding the GIL (the Python work, no waits)")
     args = parser.parse_args()
     out_dir = RESULTS_DIR / "profiles"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -63,8 +69,10 @@ def main() -> None:
             time.sleep(2.0)  # past the start-up
             for name, pid in pids.items():
                 spies[name] = subprocess.Popen(
-                    [PY_SPY, "record", "-p", str(pid), "-d", f"{args.profile_s:g}", "-r", "100",
-                     "--native", "-f", "raw", "-o", str(out_dir / f"{name}.txt")],
+                    ["chrt", "-f", str(PY_SPY_PRIORITY), PY_SPY, "record", "-p", str(pid),
+                     "-d", f"{args.profile_s:g}", "-r", "100",
+                     *(["--native"] if args.native else []), *(["--gil"] if args.gil else []),
+                     "-f", "raw", "-o", str(out_dir / f"{name}.txt")],
                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         threading.Thread(target=run, daemon=True).start()
 

@@ -102,6 +102,11 @@ class Keys:
         return self.of(service, "tick")
 
     @property
+    def all_stats(self) -> str:
+        """Every service's heartbeat (:meth:`stats`)."""
+        return f"{PREFIX}/{self.robot}/*/stats"
+
+    @property
     def ticks_done(self) -> str:
         return f"{PREFIX}/{self.robot}/*/tick"
 

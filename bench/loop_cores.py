@@ -1,0 +1,90 @@
+"""The cost of each service's core in one process, on ``bench.loop``'s walk: what the services'
+CPU per tick is compared with (issue target: each control service ≤ 1.5× its core).
+
+    python -m bench.loop_cores [--seconds 20] [--swing 0.25] [--robot anymal_b]
+
+The in-process twin of ``bench.loop --planner-mode vae --walk`` (:func:`vaeloco.loops.walk_loop`,
+the same cores the services run): the VAE planner trots at 0.3 m/s with the given swing, the
+monitor scores every state. Each tick the planner's plan (its encoder's observe included), the
+WBC's step, the monitor's step, the sim's step and the operator's tick are timed with
+``perf_counter``; pinned to one core, one BLAS/torch thread. Printed per core: ms per tick
+(p50 / p99 / mean) and the mean as cores at 400 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from bench.common import percentiles_ms, pin_to_one_core, save
+from vaeloco.loops import WalkConfig, walk_loop
+from vaeloco.shared.blas import set_blas_threads
+from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S, ticks_in
+
+CORES = ("sim", "wbc", "planner", "monitor", "operator")
+WARM_UP_S = 2.0  # the encoder window fills and the trot starts; not timed
+
+
+def measure(robot: str, seconds: float, swing_s: float) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    set_blas_threads(1)
+    loop = walk_loop(WalkConfig(robot=robot, planner="vae", swing_s=swing_s))
+    loop.request(vx=0.3)
+    times = {name: [] for name in CORES}
+    lowest_m = np.inf
+    for tick in range(ticks_in(WARM_UP_S + seconds)):
+        timed = tick >= ticks_in(WARM_UP_S)
+        state, t_s = loop.state, float(loop.state.t)
+        t0 = time.perf_counter()
+        loop.operator.tick(t_s, TICK_S)
+        gait = loop.operator.gait
+        t1 = time.perf_counter()
+        plan = loop.planner.plan(state, gait)
+        t2 = time.perf_counter()
+        output = loop.wbc.step(state, plan)
+        t3 = time.perf_counter()
+        monitor = loop.monitor.step(state, gait)
+        if monitor.override is not None:
+            loop.operator.apply_override(monitor.override, t_s)
+        t4 = time.perf_counter()
+        loop.sim.accept_command(output.command)
+        loop.state, _ = loop.sim.step()
+        t5 = time.perf_counter()
+        lowest_m = min(lowest_m, float(loop.state.base_pos_world[2]))
+        if timed:
+            for name, dt in zip(("operator", "planner", "wbc", "monitor", "sim"),
+                                (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+                times[name].append(dt)
+    cores = {}
+    for name, samples in times.items():
+        samples_s = np.array(samples)
+        cores[name] = {**percentiles_ms(samples_s),
+                       "cores_at_400hz": float(samples_s.mean() * CONTROL_RATE_HZ)}
+    return {"robot": robot, "seconds": seconds, "swing_s": swing_s, "cores": cores,
+            "cores_total": sum(c["cores_at_400hz"] for c in cores.values()),
+            "min_base_height_m": lowest_m}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--swing", type=float, default=0.25)
+    parser.add_argument("--robot", default="anymal_b")
+    args = parser.parse_args()
+    pin_to_one_core()
+    result = measure(args.robot, args.seconds, args.swing)
+    print(f"{args.robot}, VAE walk 0.3 m/s, swing {args.swing:g} s, {args.seconds:g} s in one "
+          f"process (lowest base {result['min_base_height_m']:.3f} m):")
+    for name, c in result["cores"].items():
+        print(f"  {name:9s} p50 {c['p50_ms']:.3f} / p99 {c['p99_ms']:.3f} / mean "
+              f"{c['mean_ms']:.3f} ms per tick = {c['cores_at_400hz']:.3f} cores at 400 Hz")
+    print(f"  total {result['cores_total']:.3f} cores at 400 Hz")
+    save(f"loop_cores_{args.robot}", result)
+
+
+if __name__ == "__main__":
+    main()
