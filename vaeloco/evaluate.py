@@ -76,6 +76,8 @@ class Trace:
     twist: list[np.ndarray] = field(default_factory=list)
     phase: list[float] = field(default_factory=list)
     trot_encoded: list[float] = field(default_factory=list)
+    swing_s: list[float] = field(default_factory=list)  # the effective gait's swing, per tick
+    planned_contact: list[np.ndarray] = field(default_factory=list)  # the plan's first row
 
     def arrays(self, since_s: float = -math.inf) -> dict[str, np.ndarray]:
         t = np.asarray(self.t)
@@ -83,7 +85,9 @@ class Trace:
         return {"t": t[keep], "contact": np.asarray(self.contact)[keep],
                 "height": np.asarray(self.height)[keep], "twist": np.asarray(self.twist)[keep],
                 "phase": np.asarray(self.phase)[keep],
-                "trot_encoded": np.asarray(self.trot_encoded)[keep]}
+                "trot_encoded": np.asarray(self.trot_encoded)[keep],
+                "swing_s": np.asarray(self.swing_s)[keep],
+                "planned_contact": np.asarray(self.planned_contact)[keep]}
 
 
 class Run:
@@ -118,6 +122,8 @@ class Run:
             self.trace.height.append(float(state.base_pos_world[2]))
             self.trace.twist.append(np.asarray(state.base_twist_base, dtype=float))
             self.trace.phase.append(planner.drive.phase_unwrapped_rad)
+            self.trace.swing_s.append(math.nan if tick.gait is None else tick.gait.swing_s)
+            self.trace.planned_contact.append(np.atleast_2d(tick.plan.contact)[0] > 0.5)
             encoded = planner.last_z_encoded
             self.trace.trot_encoded.append(
                 math.nan if encoded is None or trot_dim is None else float(encoded[trot_dim]))
@@ -211,17 +217,21 @@ def stand_and_resume_row(model_path: Path, config: EvaluationConfig) -> dict[str
             "measured_swing_after_resume_s": median}
 
 
+def advance_to_mid_swing(run: Run, swing_s: float) -> None:
+    """Step until a foot has been in the air for half of ``swing_s`` (at most two swings)."""
+    for _ in range(round(2.0 * swing_s / TICK_S)):
+        air = np.asarray(run.trace.contact[-round(0.5 * swing_s / TICK_S):]) < 0.5
+        if air.all(axis=0).any() or run.fell is not None:
+            break
+        run.advance(TICK_S)
+
+
 def mid_swing_row(model_path: Path, config: EvaluationConfig, from_s: float = 0.25,
                   to_s: float = 0.125) -> dict[str, Any]:
     run = Run(model_path, config)
     run.loop.request(swing_s=from_s)
     run.advance(config.settle_s)
-    # wait until a foot has been in the air for half the swing, then ask for the new cadence
-    for _ in range(round(2.0 * from_s / TICK_S)):
-        air = np.asarray(run.trace.contact[-round(0.5 * from_s / TICK_S):]) < 0.5
-        if air.all(axis=0).any() or run.fell is not None:
-            break
-        run.advance(TICK_S)
+    advance_to_mid_swing(run, from_s)
     changed_at = run.t_s
     run.loop.request(swing_s=to_s)
     run.advance(config.settle_s + config.measure_s)

@@ -114,6 +114,41 @@ def online_ranges_command(model_path: Path, quick: bool, out_dir: Path) -> None:
     click.echo(f"figure and numbers in {out_dir}")
 
 
+@paper.command("mid-swing")
+@model_option
+@click.option("--recipe", type=click.Choice(["paper", "quadrature"]), default="quadrature",
+              show_default=True, help="Latent recipe of the VAE planner.")
+@click.option("--quick", is_flag=True, help="Shorter settling and aftermath (CI).")
+@out_option("paper/mid_swing")
+def mid_swing_command(model_path: Path, recipe: str, quick: bool, out_dir: Path) -> None:
+    """The cadence changed while a foot is in the air: 4 steps/s at take-off to 8 at touch-down
+    within one footstep (§I), against its ideal."""
+    import dataclasses
+
+    from vaeloco.paper import mid_swing as ms
+
+    config = dataclasses.replace(ms.MidSwingConfig.quick() if quick else ms.MidSwingConfig(),
+                                 recipe=recipe)
+    result = ms.mid_swing(model_path, config)
+    ms.write(result, out_dir)
+    changed = result["changed_swing"]
+    if changed is None:
+        click.echo("no swing was in the air at the request")
+    else:
+        click.echo(f"changed swing ({changed['leg']}): {1e3 * changed['duration_s']:.1f} ms; "
+                   f"ideal {1e3 * changed['ideal_duration_s']:.1f} ms "
+                   f"({100 * changed['error']:+.1f} %), the drive's "
+                   f"{1e3 * changed['drive_duration_s']:.1f} ms, the plan's "
+                   f"{1e3 * changed['planned_duration_s']:.1f} ms; steps/s at take-off "
+                   f"{changed['steps_per_s_at_take_off']:.2f}, at touch-down "
+                   f"{changed['steps_per_s_at_touch_down']:.2f} (paper: 4 → 8)")
+    after = result["swings_after"]
+    click.echo(f"after: {after['count']} swings, median {1e3 * after['median_s']:.1f} ms "
+               f"({100 * after['error']:+.1f} % of {config.to_swing_s:g} s); fell: "
+               f"{result['fell'] or 'no'}")
+    click.echo(f"figure and numbers in {out_dir}")
+
+
 @paper.command("push-latent")
 @model_option
 @click.option("--force", "force_n", type=click.FloatRange(0.0, 500.0), default=250.0,
