@@ -281,10 +281,12 @@ class FeatureStats:
     std: np.ndarray
 
     @classmethod
-    def from_rows(cls, rows: np.ndarray) -> FeatureStats:
-        """Mean and std of ``rows``, each std at least its feature's ``STD_FLOOR``."""
+    def from_rows(cls, rows: np.ndarray, std_floors: bool = True) -> FeatureStats:
+        """Mean and std of ``rows``, each std at least its feature's ``STD_FLOOR`` (without
+        ``std_floors``: the data's own std, as the paper standardises)."""
         rows = np.asarray(rows, dtype=np.float64)
-        return cls(rows.mean(axis=0), np.maximum(rows.std(axis=0), STD_FLOOR))
+        std = rows.std(axis=0)
+        return cls(rows.mean(axis=0), np.maximum(std, STD_FLOOR) if std_floors else std)
 
     def standardise(self, rows: np.ndarray) -> np.ndarray:
         return (rows - self.mean) / self.std

@@ -477,6 +477,9 @@ def dataset_info_command(path: Path) -> None:
 @click.option("--contact-target", type=click.Choice(["measured", "planned"]), default="measured",
               show_default=True,
               help="BCE target: the contacts the robot measured (paper §III) or the expert's plan.")
+@click.option("--no-std-floors", is_flag=True,
+              help="Standardise with the data's own std, as the paper (default: each feature's "
+                   "std floored, shared/features.py).")
 @click.option("--checkpoint-every", type=click.IntRange(1000), default=5000, show_default=True,
               help="Steps between checkpoints of the model and the resumable state.")
 @click.option("--threads", type=click.IntRange(1, 64), default=1, show_default=True,
@@ -485,8 +488,8 @@ def dataset_info_command(path: Path) -> None:
 @click.option("--no-resume", is_flag=True, help="Start over even if a checkpoint exists.")
 @click.option("--device", default="auto", show_default=True, help="auto, cpu or cuda.")
 def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride: int, steps: int,
-          batch: int, detach_bce: bool, contact_target: str, checkpoint_every: int, threads: int,
-          seed: int, no_resume: bool, device: str) -> None:
+          batch: int, detach_bce: bool, contact_target: str, no_std_floors: bool,
+          checkpoint_every: int, threads: int, seed: int, no_resume: bool, device: str) -> None:
     """Train (or resume) the VAE on an expert dataset; OUT holds the model, its card, metrics,
     the resumable state and the milestones (20k, 100k, 300k, 1e6 steps)."""
     from vaeloco.shared.vae import VaeConfig
@@ -496,7 +499,8 @@ def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride:
     config = TrainConfig(model=VaeConfig(latent=latent, width=width, n_states=n_states,
                                          stride=stride, detach_bce=detach_bce),
                          steps=steps, batch=batch, seed=seed, contact_target=contact_target,
-                         checkpoint_every=checkpoint_every, device=device, threads=threads)
+                         std_floors=not no_std_floors, checkpoint_every=checkpoint_every,
+                         device=device, threads=threads)
     path = train_vae(data, out, config, resume=not no_resume)
     click.echo(f"model: {path}")
 

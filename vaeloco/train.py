@@ -232,7 +232,8 @@ def write_card(out: Path, card: dict[str, Any]) -> None:
         f"r {card['config']['stride']}, detach_bce {card['config']['detach_bce']}.", "",
         f"- data: `{card['data']['path']}`: {card['data']['train_episodes']} train / "
         f"{card['data']['val_episodes']} held-out episodes, {card['data']['train_hours']:.2f} h "
-        f"of training data; contact target `{card['data']['contact_target']}`",
+        f"of training data; contact target `{card['data']['contact_target']}`; feature std "
+        f"floors {'on' if card['data'].get('std_floors', True) else 'off (paper)'}",
         f"- training: {card['steps']} steps at batch {card['batch']} (paper: 1e6), "
         f"{card['wall_s'] / 3600:.2f} h wall on {card['device']}, "
         f"{card['step_time_ms']:.1f} ms/step, seed {card['seed']}",
@@ -275,6 +276,7 @@ class TrainConfig:
     lr: float = 1e-3
     seed: int = 0
     contact_target: str = "measured"  # the BCE target: measured contacts (§III) or "planned"
+    std_floors: bool = True  # ours: floor each feature's std (features.STD_FLOOR); False: paper
     # Gradient-norm clipping (ours, a guard against rare spikes; None = off).
     grad_clip: float | None = 100.0
     eval_every: int = 1000  # steps between held-out evaluations (metrics.jsonl)
@@ -313,6 +315,8 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
         net_config = VaeConfig.from_dict(state["config"])
         anchor = AnchorConfig(**state["anchor"])
         contact_target = state["contact_target"]
+    # a resumed run keeps the statistics it started with, floored or not (older states: floored)
+    std_floors = config.std_floors if state is None else bool(state.get("std_floors", True))
 
     episodes = {}
     skipped = []
@@ -332,7 +336,7 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
     else:
         train_names, val_names = split_names(list(episodes))
         stats = FeatureStats.from_rows(np.concatenate([episodes[n].features for n in
-                                                       train_names]))
+                                                       train_names]), std_floors)
     if not val_names:
         raise ValueError("need at least two usable episodes (one held out)")
 
@@ -360,7 +364,7 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
                  "val_episodes": len(val_names), "skipped_fell": skipped,
                  "train_hours": train_ticks / CONTROL_RATE_HZ / 3600.0,
                  "train_windows": len(train_set),
-                 "contact_target": contact_target}
+                 "contact_target": contact_target, "std_floors": std_floors}
     jerk_ref = q_jerk_stats([episodes[n] for n in val_names])
     metrics_path = out / "metrics.jsonl"
     if state is None and metrics_path.exists():
@@ -377,7 +381,8 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
                     "noise_gen": noise_gen.get_state(), "step": step, "wall_s": wall_s,
                     "val_names": val_names, "train_names": train_names,
                     "stats_mean": stats.mean.tolist(), "stats_std": stats.std.tolist(),
-                    "contact_target": contact_target, "seed": seed}, state_path)
+                    "contact_target": contact_target, "std_floors": std_floors,
+                    "seed": seed}, state_path)
         info, nominal_window = discover_latent(net, longest_val, stats)
         card = {"name": name, "config": net_config.to_dict(), "data": data_info, "steps": step,
                 "target_steps": steps, "final": final, "batch": batch, "lr": lr, "seed": seed,

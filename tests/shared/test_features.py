@@ -222,3 +222,13 @@ def test_feature_stats_roundtrip_and_floor(episode: Episode) -> None:
     assert (z.std(axis=0)[~above_floor] < 1.0).all()
     assert (stats.std >= STD_FLOOR).all()
     np.testing.assert_allclose(stats.unstandardise(z), feats, atol=1e-12)
+
+
+def test_feature_stats_without_floors_standardise_every_feature_to_unit_spread(
+        episode: Episode) -> None:
+    feats = episode_features(episode.arrays, 40.0)
+    stats = FeatureStats.from_rows(feats, std_floors=False)
+    z = stats.standardise(feats)
+    varying = feats.std(axis=0) > 1e-9  # (a constant feature stays constant)
+    assert (feats.std(axis=0) < STD_FLOOR).any(), "no feature varies less than its floor"
+    np.testing.assert_allclose(z.std(axis=0)[varying], 1.0, rtol=1e-9)
