@@ -85,6 +85,9 @@ class LockstepBarrier:
         self._cond = cond or threading.Condition()
         # live participant -> newest tick handled (-1: following, none yet; -2: not following)
         self._done: dict[str, int] = {}
+        # every sender's newest tick, a participant's token seen or not yet: its ``tick -1`` can
+        # overtake the token (they travel different ways), and must not be lost then
+        self._latest: dict[str, int] = {}
         # through the runtime's dispatch: a tick is never seen before what its sender sent
         # ahead of it (the scenario's push). Declared before the token: a participant answers
         # the token at once with ``tick -1``, which must find this subscriber in place.
@@ -99,10 +102,11 @@ class LockstepBarrier:
             return
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
-                self._done.setdefault(service, -2)
+                self._done.setdefault(service, self._latest.get(service, -2))
                 log.info("lockstep: %s takes part", service)
             else:
                 self._done.pop(service, None)
+                self._latest.pop(service, None)  # a restarted one starts over
                 log.info("lockstep: %s left", service)
             self._cond.notify_all()
 
@@ -110,6 +114,7 @@ class LockstepBarrier:
         service = _service_of_token(key)
         k = done.k
         with self._cond:
+            self._latest[service] = max(self._latest.get(service, -2), k)
             if service in self._done:
                 self._done[service] = max(self._done[service], k)
                 self._cond.notify_all()

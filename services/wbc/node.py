@@ -2,12 +2,12 @@
 
 One command per state, computed as soon as the state arrives. The plan's arrival is stamped with
 the robot time of the newest state then, which is what the core's 20 ms staleness rule uses. In
-lockstep the WBC also waits for the plan of the same tick for as long as a planner is alive (a
-slow first VAE plan on a loaded machine included; reported after ``LOCKSTEP_PLAN_REPORT_S``), so
-runs repeat exactly. No state for ``STATE_TIMEOUT_S`` (lockstep: ``LOCKSTEP_STATE_TIMEOUT_S``)
-makes it command damping and say so; a ``sim/reset`` clears it. A state sent again (a lockstep
-sim that waited too long for someone) gets the command already sent for it, not a second solve:
-the QP's warm start would make that a different run.
+lockstep the WBC also waits for the plan of the same tick while a planner is alive, up to
+``LOCKSTEP_PLAN_WAIT_S`` (a slow first VAE plan on a loaded machine; reported after
+``LOCKSTEP_PLAN_REPORT_S``), so runs repeat exactly. No state for ``STATE_TIMEOUT_S`` (lockstep:
+``LOCKSTEP_STATE_TIMEOUT_S``) makes it command damping and say so; a ``sim/reset`` clears it. A
+state sent again (a lockstep sim that waited too long for someone) gets the command already sent
+for it, not a second solve: the QP's warm start would make that a different run.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ STATE_TIMEOUT_S = 0.020  # ours: 8 ticks without a state and the WBC stops trust
 # longer than the sim's resend of a state whose command did not come (SimNodeConfig, 1 s).
 LOCKSTEP_STATE_TIMEOUT_S = 5.0
 LOCKSTEP_PLAN_REPORT_S = 1.0  # a plan this late in lockstep is reported (and still waited for)
+# ... up to this long; then the newest plan is used (a controller never blocks for good)
+LOCKSTEP_PLAN_WAIT_S = 5.0
 STOP_POLL_S = 0.1
 
 
@@ -64,14 +66,17 @@ class WbcNode:
         self._plans.put((plan, latest.t if latest is not None else 0.0))
 
     def _wait_for_plan(self, k: int) -> None:
-        """Lockstep: until the plan for state ``k`` is in, the planner dies or we stop.
+        """Lockstep: until the plan for state ``k`` is in, the planner dies, we stop, or
+        ``LOCKSTEP_PLAN_WAIT_S`` has passed.
 
-        Not bounded: a command made from an older plan would be a different run. A plan lost on
-        the way comes again with the sim's resend of the state (the planner answers a repeated
-        state with the plan it made for it)."""
+        Long: a command made from an older plan would be a different run (the first VAE plan
+        took over 1 s on a loaded CI machine). A plan lost on the way comes again with the sim's
+        resend of the state (the planner answers a repeated state with the plan it made for
+        it)."""
         waited_s = 0.0
         reported = False
-        while self.runtime.running and self._planner_alive.is_set():  # a dead planner: no wait
+        while (self.runtime.running and self._planner_alive.is_set()  # a dead one: no wait
+               and waited_s < LOCKSTEP_PLAN_WAIT_S):
             if self._plans.wait_for(lambda item: item[0].k >= k, timeout_s=STOP_POLL_S):
                 return
             waited_s += STOP_POLL_S
