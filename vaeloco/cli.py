@@ -67,10 +67,13 @@ def main(log_level: str) -> None:
 @click.option("--no-access-control", is_flag=True,
               help="No authentication and no ACL: any process that reaches the router may "
                    "drive the robot (services run as peers, as in the tests).")
+@click.option("--drive-hold-s", type=click.FloatRange(0.0, 600.0), default=None,
+              help="How long the drives hold the pose without commands before damping "
+                   "(default: the sim's 20 s).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
        recipe: str, verbose: bool, foxglove_port: int | None, credentials: Path | None,
-       no_access_control: bool) -> None:
+       no_access_control: bool, drive_hold_s: float | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -90,7 +93,7 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
                scenario=None if scenario == "none" else scenario, model_path=model_path,
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
                foxglove_port=foxglove_port, access_control=not no_access_control,
-               credentials=credentials)
+               credentials=credentials, drive_hold_s=drive_hold_s)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 

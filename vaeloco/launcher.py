@@ -91,6 +91,7 @@ class LaunchPlan:
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
+    drive_hold_s: float | None = None  # how long the drives hold without commands; None: theirs
     # The router checks logins and every service is its client (zenoh_access.py says why);
     # off: an open system of peers. The credentials folder, or None: temporary ones.
     access_control: bool = True
@@ -122,6 +123,8 @@ class LaunchPlan:
         sim_args = list(lockstep_args)
         if self.duration_s is not None:
             sim_args += ["--duration", f"{self.duration_s:g}"]
+        if self.drive_hold_s is not None:
+            sim_args += ["--drive-hold-s", f"{self.drive_hold_s:g}"]
         self.services.append(("sim", sim_args))
 
     def _model_args(self) -> list[str]:
@@ -174,6 +177,7 @@ class Launcher:
         proc = self._spawn(name, argv)
         self.processes.pop()
         self.processes[position] = (name, proc)
+        start_at_realtime_priority(name, proc.pid)
         return proc
 
     def _wait_alive(self, session: zenoh.Session, service: str, proc: subprocess.Popen,
@@ -237,6 +241,20 @@ class Launcher:
                     proc.kill()
                     proc.wait()
         self.processes.clear()
+
+
+def start_at_realtime_priority(name: str, pid: int) -> None:
+    """A restarted control service starts at the SCHED_FIFO priority it will run at (it sets the
+    same itself once up): its start-up (imports, model, QP set-up: ~3 s of CPU) is then not
+    starved by normal processes while the drives hold the robot. Measured before: a restarted
+    WBC took 10-14 s to come up beside the running stack, and over 20 s (the drives' default
+    hold) with a test suite beside it. Where real-time scheduling is not allowed: unchanged."""
+    from vaeloco.shared.runtime import REALTIME_PRIORITIES
+
+    if name not in REALTIME_PRIORITIES:
+        return
+    with contextlib.suppress(AttributeError, OSError):  # not allowed here, or gone already
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITIES[name]))
 
 
 MAX_RESTARTS = 5  # deaths of one service within RESTART_WINDOW_S before the run gives up
@@ -309,7 +327,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        model_path: Path | None = None, monitor_respond: bool = False,
        recipe: str = "quadrature", verbose: bool = False,
        foxglove_port: int | None = None, access_control: bool = True,
-       credentials: Path | None = None) -> Path | None:
+       credentials: Path | None = None, drive_hold_s: float | None = None) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -327,7 +345,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
                       model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
                       foxglove_port=foxglove_port, access_control=access_control,
-                      credentials=credentials)
+                      credentials=credentials, drive_hold_s=drive_hold_s)
     plan.build()
     launcher = Launcher(plan, port, verbose)
     recipe_note = f", recipe {recipe}" if planner == "vae" else ""

@@ -4,7 +4,10 @@ robot meanwhile, and the launcher says so on its error key and in its output; a 
 
 In lockstep (so that a loaded machine cannot make it flaky): while no controller is alive the
 sim runs on in real time, so the drives' hold is what keeps the robot up until the restarted WBC
-is back; a stopped WBC is still alive, so the sim waits for it.
+is back; a stopped WBC is still alive, so the sim waits for it. The hold is made longer than the
+default 20 s (``DRIVE_HOLD_S``): on a loaded 2-core machine a restarted WBC took more than 20 s
+to start (it starts while the sim runs on in real time), and how fast it starts is not what
+this test is about; that it commands again is (the sim's last mode).
 """
 
 from __future__ import annotations
@@ -23,13 +26,14 @@ from vaeloco import log
 from vaeloco.launcher import free_port
 
 DURATION_S = 24.0
+DRIVE_HOLD_S = 60.0
 
 
 def test_a_killed_wbc_is_restarted_and_the_robot_stands_throughout(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "vaeloco.cli", "--log-level", "WARNING", "up", "--robot",
          "anymal_b", "--lockstep", "--planner", "stand", "--duration", str(DURATION_S), "--record",
-         str(tmp_path), "--port", str(free_port())],
+         str(tmp_path), "--port", str(free_port()), "--drive-hold-s", str(DRIVE_HOLD_S)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     lines: list[str] = []
     wbc_up, wbc_restarted = threading.Event(), threading.Event()
