@@ -5,8 +5,9 @@ builds depend on where the heap placed the solver's workspace: fresh solvers giv
 problem return one of two solutions that differ in the last bits (measured here: 60 fresh
 solvers, 31/29 split between two results on the AVX2 build, 35/25 on AVX-512; the portable
 build 60/60 identical — its 16-byte packets are always aligned). Last bits that differ at tick 0
-make a lockstep run a different run. The portable build costs about 5 % of a WBC step
-(BENCHMARKS.md, WBC).
+make a lockstep run a different run. The portable build costs the WBC nothing measurable
+(``python -m bench.wbc``: proxsuite p50 0.025-0.040 ms on either build; BENCHMARKS.md, "The lean
+loop").
 
 Import ``proxqp`` from here, never ``proxsuite`` directly: once a process has loaded one build,
 loading another aborts it.

@@ -25,8 +25,11 @@ def swing_runs(contact: np.ndarray) -> list[tuple[int, int, int]]:
     return out
 
 
+MIN_SWING_S = 0.05  # a foot off the ground for less than this flickered: no swing
+
+
 def swing_durations_s(contact: np.ndarray, dt_s: float,
-                      min_duration_s: float = 0.05) -> np.ndarray:
+                      min_duration_s: float = MIN_SWING_S) -> np.ndarray:
     """Durations [s] of the complete swings of all legs (shorter flickers are not swings)."""
     durations = np.array([(b - a) * dt_s for _, a, b in swing_runs(contact)])
     return durations[durations >= min_duration_s] if durations.size else durations

@@ -34,7 +34,6 @@ from vaeloco.shared.clock import TICK_S  # noqa: E402
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results  # noqa: E402
 
 PAPER = {"steps_per_s_at_take_off": 4.0, "steps_per_s_at_touch_down": 8.0}  # §I
-MIN_SWING_S = 0.05  # shorter flickers of a foot are not swings (as gait_metrics)
 LEGS = ("LF", "RF", "LH", "RH")
 
 
@@ -57,7 +56,7 @@ def swings_s(contact: np.ndarray, t_s: np.ndarray) -> list[dict[str, Any]]:
     out = []
     for leg, start, end in gait_metrics.swing_runs(contact):
         duration = (end - start) * TICK_S
-        if duration >= MIN_SWING_S:
+        if duration >= gait_metrics.MIN_SWING_S:
             out.append({"leg": LEGS[leg], "take_off_s": float(t_s[start]),
                         "touch_down_s": float(t_s[end]), "duration_s": duration})
     return sorted(out, key=lambda s: s["take_off_s"])
