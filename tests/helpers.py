@@ -160,6 +160,12 @@ def client_session(endpoint: str, credentials: Path | None = None,
                                     credentials=credentials, user=user).to_config())
 
 
+def blocking_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """A publisher that waits rather than drops when congested: a test's input is never shed
+    on a loaded machine (zenoh's default drops)."""
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 def wait_alive(session: zenoh.Session, key: str, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:

@@ -41,7 +41,7 @@ class MonitorNode:
         self._gait = GaitParams()
         self._last_k = -1
         self._dropped = 0
-        self._elbo_pub = runtime.publisher(keys.elbo, express=True, drop=True)
+        self._elbo_pub = runtime.publisher(keys.elbo, express=True)  # every sample: a whole log
         self._event_pub = runtime.publisher(keys.event, express=False)
         self._override_pub = runtime.publisher(keys.override, express=True)
         self._lockstep = LockstepParticipant(runtime) if core.config.respond else None

@@ -19,7 +19,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import client_session, loopback_system, valid_message, wait_alive
+from tests.helpers import (
+    blocking_publisher,
+    client_session,
+    loopback_system,
+    valid_message,
+    wait_alive,
+)
 from vaeloco import log
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import (
@@ -79,7 +85,7 @@ def system(tmp_path_factory):
                               ("sim", ["--lockstep"])):
             started[service] = procs.start("run", service, *args)
             wait_alive(session, KEYS.alive(service))
-        publishers = {key: session.declare_publisher(key) for key in SUBSCRIBED}
+        publishers = {key: blocking_publisher(session, key) for key in SUBSCRIBED}
         yield {"session": session, "procs": started, "errors": errors, "stats": stats,
                "states": states, "publishers": publishers, "mcap": out_dir / "fuzz.mcap",
                "all": procs}

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.helpers import client_session, loopback_system
+from tests.helpers import blocking_publisher, client_session, loopback_system
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import JointCommand, RobotState, decode, encode
 from vaeloco.shared.robots import get_robot
@@ -27,7 +27,7 @@ def run_once() -> tuple[np.ndarray, float]:
     with loopback_system() as procs:
         session = client_session(procs.endpoint)
         token = session.liveliness().declare_token(keys.alive("wbc"))  # we are the controller
-        pub = session.declare_publisher(keys.command)
+        pub = blocking_publisher(session, keys.command)
         rows, arrivals = [], {}
         done = threading.Event()
 

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import zenoh
 
-from tests.helpers import client_session, loopback_system, wait_alive
+from tests.helpers import blocking_publisher, client_session, loopback_system, wait_alive
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, JointCommand, RobotState, Stats, decode, encode
 from vaeloco.shared.robots import get_robot
@@ -47,7 +47,7 @@ def test_sim_holds_then_falls_back_to_damping_when_commands_stop_and_says_so():
     q_stand = get_robot("anymal_b").q_stand
     with loopback_system() as procs:
         session = client_session(procs.endpoint)
-        pub = session.declare_publisher(keys.command)
+        pub = blocking_publisher(session, keys.command)
         errors, stats, states = [], [], []
         lock = threading.Lock()
         sending = threading.Event()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from tests.helpers import Processes, client_session, loopback_system, wait_alive
+from tests.helpers import Processes, blocking_publisher, client_session, loopback_system, wait_alive
 from vaeloco.services.planner.stand import STAND_SAG_M
 from vaeloco.shared.geometry import rotation_matrix_from_quat_wxyz
 from vaeloco.shared.keys import Keys
@@ -211,7 +211,7 @@ def test_stale_state_makes_the_wbc_command_damping_and_say_so():
                     decode(s.payload.to_bytes(), Error)))]
         procs.start("run", "wbc")
         wait_alive(session, keys.alive("wbc"))
-        pub = session.declare_publisher(keys.state)
+        pub = blocking_publisher(session, keys.state)
         core = SimCore()
         for _ in range(200):  # we are the robot for 0.5 s, then we go silent
             state, _ = core.step()

@@ -8,7 +8,7 @@ import sys
 import threading
 import time
 
-from tests.helpers import client_session, loopback_system, wait_alive
+from tests.helpers import blocking_publisher, client_session, loopback_system, wait_alive
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, GaitParams, Stats, decode, encode
 
@@ -105,7 +105,7 @@ def test_a_services_handlers_run_one_at_a_time_in_arrival_order_across_keys():
         session = client_session(procs.endpoint)
         time.sleep(1.0)  # the subscriptions known to the router
         sent = [(keys.gait if i % 2 == 0 else keys.gait_set, 0.1 + 0.001 * i) for i in range(200)]
-        publishers = {key: session.declare_publisher(key) for key in (keys.gait, keys.gait_set)}
+        publishers = {key: blocking_publisher(session, key) for key in (keys.gait, keys.gait_set)}
         for key, swing_s in sent:
             publishers[key].put(encode(GaitParams(swing_s=swing_s)))
         deadline = time.monotonic() + 10.0

@@ -13,7 +13,13 @@ import time
 
 import numpy as np
 
-from tests.helpers import bad_payloads, client_session, loopback_system, wait_alive
+from tests.helpers import (
+    bad_payloads,
+    blocking_publisher,
+    client_session,
+    loopback_system,
+    wait_alive,
+)
 from vaeloco.services.sim.core import SimCore
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Elbo, Error, GaitParams, RobotState, decode, encode
@@ -61,8 +67,8 @@ def test_bad_input_is_rejected_on_the_error_key_and_the_monitor_keeps_working():
         seen = Collector(session, [(KEYS.error("monitor"), Error), (KEYS.elbo, Elbo)])
         monitor = procs.start("run", "monitor")
         wait_alive(session, KEYS.alive("monitor"))
-        state_pub = session.declare_publisher(KEYS.state)
-        gait_pub = session.declare_publisher(KEYS.gait)
+        state_pub = blocking_publisher(session, KEYS.state)
+        gait_pub = blocking_publisher(session, KEYS.gait)
         bad_states = bad_payloads(RobotState)
         bad_gaits = bad_payloads(GaitParams)
         for payload in bad_states:
@@ -77,6 +83,7 @@ def test_bad_input_is_rejected_on_the_error_key_and_the_monitor_keeps_working():
         state_pub.put(encode(states[100]))  # a repeated, old tick
         for state in states[240:]:
             state_pub.put(encode(state))
+            time.sleep(0.001)
         expected = len(bad_states) + len(bad_gaits) + 1
         assert wait_until(lambda: len(seen.get(KEYS.error("monitor"))) >= expected, 20.0), \
             f"{len(seen.get(KEYS.error('monitor')))} errors of {expected}"

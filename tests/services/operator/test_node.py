@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from tests.helpers import client_session, loopback_system, wait_alive
+from tests.helpers import blocking_publisher, client_session, loopback_system, wait_alive
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import GaitOverride, GaitParams, RobotState, decode, encode
 
@@ -31,7 +31,7 @@ def test_ramps_and_the_override_expiry_run_on_robot_time():
         # the contract's ranges (no envelope): a twist at the default 0.5 s swing is the point
         procs.start("run", "operator", "--planner-mode", "stand")
         wait_alive(session, keys.alive("operator"))
-        state_pub = session.declare_publisher(keys.state)
+        state_pub = blocking_publisher(session, keys.state)
         robot_t = [0.0]
         stop = threading.Event()
 
