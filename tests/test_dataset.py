@@ -147,3 +147,22 @@ def test_an_interrupted_generation_resumes_from_the_finished_episodes(two_runs, 
     generate_dataset("anymal_b", 0.1, 1, 6, tmp_path, episode_s=6.0, resample_s=2.0,
                      progress=False)
     assert simulated == [0]
+
+
+def test_several_cadences_one_per_episode_in_turn(tmp_path):
+    """--swings 0.5,0.25: episode 0 trots at 0.5 s, episode 1 at 0.25 s, as measured from the
+    robot's own contacts; the gait row and the card say so; resuming into that folder with
+    another cadence list keeps only the episodes whose cadence it did not change."""
+    card = generate_dataset("anymal_b", 0.2, 1, 3, tmp_path, episode_s=6.0, resample_s=3.0,
+                            progress=False, swings_s=(0.5, 0.25))
+    assert card["parameters"]["gait"]["swings_s"] == [0.5, 0.25]
+    measured = [e["swing_median_s"] for e in card["episodes"]]
+    assert measured[0] == pytest.approx(0.5, rel=0.1)
+    assert measured[1] == pytest.approx(0.25, rel=0.1)
+    for index, swing_s in ((0, 0.5), (1, 0.25)):
+        episode = Episode.load(tmp_path / f"episode_{index:04d}.npz")
+        assert np.all(episode["gait"][:, 0] == swing_s)
+    again = generate_dataset("anymal_b", 0.2, 1, 3, tmp_path, episode_s=6.0, resample_s=3.0,
+                             progress=False, swings_s=(0.25,))
+    assert again["speed"]["episodes_resumed"] == 1  # episode 1 was at 0.25 s already
+    assert again["episodes"][0]["swing_median_s"] == pytest.approx(0.25, rel=0.1)

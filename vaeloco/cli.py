@@ -438,9 +438,12 @@ def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str,
 @click.option("--episode-s", type=click.FloatRange(min=1.0), default=60.0, show_default=True)
 @click.option("--resample-s", type=click.FloatRange(min=0.5), default=5.0, show_default=True,
               help="Seconds between twist command resamples.")
+@click.option("--swings", "swings", default="0.5", show_default=True,
+              help="Comma-separated swing durations [s], one per episode in turn (the paper's "
+                   "dataset: 0.5 only; more are for measuring cadence coverage).")
 @click.pass_context
 def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: int,
-            out: Path | None, episode_s: float, resample_s: float) -> None:
+            out: Path | None, episode_s: float, resample_s: float, swings: str) -> None:
     """Generate the VAE's training data with the expert planner (sim + expert + WBC in one
     process per worker, lockstep); `vaeloco dataset info DIR` summarises one."""
     if ctx.invoked_subcommand is not None:
@@ -449,8 +452,26 @@ def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: 
 
     out = out or Path("data") / robot
     card = generate_dataset(robot, minutes, workers, seed, out, episode_s=episode_s,
-                            resample_s=resample_s)
+                            resample_s=resample_s, swings_s=_swings(swings))
     click.echo(f"dataset in {out}: {card['counts']['episodes_kept']} episodes kept")
+
+
+def _swings(text: str) -> tuple[float, ...]:
+    """``--swings`` parsed and checked against the gait contract's swing range."""
+    from vaeloco.shared.messages import GaitParams
+
+    spec = GaitParams.field_specs()["swing_s"]
+    try:
+        swings = tuple(float(part) for part in text.split(",") if part.strip())
+    except ValueError as exc:
+        raise click.BadParameter(f"not a list of numbers: {text!r}", param_hint="--swings") from exc
+    if not swings:
+        raise click.BadParameter("give at least one swing duration", param_hint="--swings")
+    for swing_s in swings:
+        if not spec.low <= swing_s <= spec.high:
+            raise click.BadParameter(f"swing {swing_s} s outside the gait contract's "
+                                     f"[{spec.low}, {spec.high}] s", param_hint="--swings")
+    return swings
 
 
 @dataset.command("info")

@@ -6,7 +6,10 @@ Each worker process steps SimCore + ExpertPlanner + WbcCore in lockstep (no Zeno
 ``episode_s``; every ``resample_s`` the twist command is drawn uniformly from COMMAND_RANGES
 (base frame). Each tick records the RobotState the tick started from, the command in effect
 (``command_twist``), the planner's contact for that tick (``planned_contact``) and the gait
-(swing_s, stance_s, step height) as ``episode_<index>.npz`` (``shared.episodes``). An episode
+(swing_s, stance_s, step height) as ``episode_<index>.npz`` (``shared.episodes``). The paper's
+dataset trots at one cadence (§IV-A: swing 0.5 s, our default); ``swings_s`` gives several, one
+per episode in turn (episode i at ``swings_s[i % len(swings_s)]``): an option for measuring what
+cadence coverage in the data does to the closed loop, not the paper's recipe. An episode
 in which the robot falls (base below 0.3 m, or a body other than a foot on the ground) is dropped
 and listed in the card. Everything is seeded from (seed, episode index), so a seed gives the same
 arrays whatever the number of workers.
@@ -80,6 +83,7 @@ class EpisodeJob:
     duration_s: float
     resample_s: float
     out: str
+    swing_s: float = ExpertPlannerConfig.swing_s
 
 
 def _distance_summary(values: np.ndarray) -> dict[str, Any]:
@@ -95,7 +99,7 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     """Simulate, measure and (unless the robot fell) save one episode; returns its summary
     with the ZMP distances (arrays, popped by the caller)."""
     start = time.perf_counter()
-    config = ExpertPlannerConfig()
+    config = ExpertPlannerConfig(swing_s=job.swing_s)
     loop = expert_loop(job.robot, seed=job.seed, planner_config=config,
                        wbc_config=expert_wbc_config(job.robot, DATASET_WBC_SWING_KP))
     rng = np.random.default_rng(job.seed)
@@ -131,7 +135,7 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     wall_s = time.perf_counter() - start
     summary: dict[str, Any] = {
         "index": job.index, "seed": job.seed, "duration_s": job.duration_s,
-        "commands": commands, "wall_s": wall_s,
+        "swing_s": job.swing_s, "commands": commands, "wall_s": wall_s,
         "sim_s_per_wall_s": len(recorder) * TICK_S / wall_s}
     if fell is not None:
         summary.update(fell=True, fell_at_s=len(recorder) * TICK_S, reason=fell)
@@ -224,8 +228,10 @@ def load_summary(job: EpisodeJob) -> dict[str, Any] | None:
                           if key.startswith("zmp_")}
     except (OSError, ValueError, KeyError):
         return None
+    swing_s = summary.get("swing_s", ExpertPlannerConfig.swing_s)  # older: the one gait
     if (summary.get("seed") != job.seed or summary.get("index") != job.index
-            or not math.isclose(summary.get("duration_s", -1.0), job.duration_s)):
+            or not math.isclose(summary.get("duration_s", -1.0), job.duration_s)
+            or not math.isclose(swing_s, job.swing_s)):
         return None
     if not summary["fell"]:
         if not (Path(job.out) / summary["file"]).exists():
@@ -242,11 +248,18 @@ def _worker(job: EpisodeJob, progress: Any) -> dict[str, Any]:
 
 def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: Path,
                      episode_s: float = 60.0, resample_s: float = 5.0,
-                     progress: bool = True) -> dict:
+                     progress: bool = True,
+                     swings_s: tuple[float, ...] = (ExpertPlannerConfig.swing_s,)) -> dict:
     """Generate ``minutes`` of expert trotting as episodes in ``out``; returns the card (also
-    written to ``out / "dataset.json"``). Episodes last ``episode_s`` (the last one the rest)."""
+    written to ``out / "dataset.json"``). Episodes last ``episode_s`` (the last one the rest);
+    episode i trots at swing ``swings_s[i % len(swings_s)]`` [s]."""
     if minutes <= 0.0 or episode_s <= 0.0 or resample_s <= 0.0:
         raise ValueError("minutes, episode_s and resample_s must be > 0")
+    swings_s = tuple(float(v) for v in swings_s)
+    if not swings_s:
+        raise ValueError("swings_s needs at least one swing duration")
+    for swing_s in swings_s:  # the expert's own validation, with its message
+        ExpertPlannerConfig(swing_s=swing_s)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     get_robot(robot)  # fail early on an unknown name
@@ -255,7 +268,8 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     total_s = minutes * 60.0
     count = math.ceil(total_s / episode_s - 1e-9)
     jobs = [EpisodeJob(robot, i, episode_seed(seed, i),
-                       min(episode_s, total_s - i * episode_s), resample_s, str(out))
+                       min(episode_s, total_s - i * episode_s), resample_s, str(out),
+                       swings_s[i % len(swings_s)])
             for i in range(count)]
     done = [summary for summary in map(load_summary, jobs) if summary is not None]
     done_indices = {summary["index"] for summary in done}
@@ -273,8 +287,8 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     bar.close()
     elapsed_s = time.perf_counter() - start
     fresh_sim_s = sum(_simulated_s(summary) for summary in summaries)
-    card = _card(robot, minutes, workers, seed, episode_s, resample_s, summaries + done,
-                 elapsed_s, fresh_sim_s, resumed=len(done))
+    card = _card(robot, minutes, workers, seed, episode_s, resample_s, swings_s,
+                 summaries + done, elapsed_s, fresh_sim_s, resumed=len(done))
     (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
     return card
 
@@ -310,8 +324,8 @@ def _simulated_s(summary: dict[str, Any]) -> float:
 
 
 def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
-          resample_s: float, summaries: list[dict[str, Any]], elapsed_s: float,
-          fresh_sim_s: float, resumed: int) -> dict:
+          resample_s: float, swings_s: tuple[float, ...], summaries: list[dict[str, Any]],
+          elapsed_s: float, fresh_sim_s: float, resumed: int) -> dict:
     """The dataset card; ``elapsed_s`` and ``fresh_sim_s`` are this run's (``resumed`` episodes
     came from an earlier run's summaries)."""
     config = ExpertPlannerConfig()
@@ -333,8 +347,8 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
             "robot": robot, "minutes": minutes, "workers": workers, "seed": seed,
             "episode_s": episode_s, "resample_s": resample_s, "rate_hz": CONTROL_RATE_HZ,
             "command_ranges": {k: list(v) for k, v in COMMAND_RANGES.items()},
-            "gait": {"swing_s": config.swing_s, "stance_s": config.stance_s,
-                     "step_height_m": config.step_height_m},
+            "gait": {"swing_s": swings_s[0], "stance_s": config.stance_s,
+                     "step_height_m": config.step_height_m, "swings_s": list(swings_s)},
             "planner": dataclasses.asdict(config),
             "wbc_swing_kp": DATASET_WBC_SWING_KP,
             "wbc_joint_reference": WBC_JOINT_REFERENCE,
@@ -377,8 +391,9 @@ def dataset_info(path: Path) -> str:
     lines = [
         f"{card['name']}  ({card_path})",
         f"  created {card['created']}, seed {p['seed']}, {p['workers']} worker(s)",
-        f"  gait: swing {gait['swing_s']} s, full stance {gait['stance_s']} s, step height "
-        f"{gait['step_height_m']} m; commands resampled every {p['resample_s']} s from "
+        f"  gait: swing {gait.get('swings_s', gait['swing_s'])} s, full stance "
+        f"{gait['stance_s']} s, step height {gait['step_height_m']} m; commands resampled "
+        f"every {p['resample_s']} s from "
         + ", ".join(f"{k} {v}" for k, v in p["command_ranges"].items()),
         f"  episodes: {c['episodes_kept']} kept of {c['episodes_planned']} "
         f"({c['minutes_kept']:.2f} min, {c['ticks']} ticks at {p['rate_hz']:.0f} Hz), "
