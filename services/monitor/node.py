@@ -2,14 +2,15 @@
 ``monitor/elbo``, ``monitor/event`` and ``monitor/override`` out.
 
 Every state is used, in order (a FIFO, not latest-only: the ELBO compares a prediction with the
-contiguous states that followed it). A state that goes back in time or repeats a tick is rejected
-on ``monitor/error``; a gap in the ticks (lost samples, an overrun queue) drops the history and
-the monitor re-arms after a fresh window. A ``sim/reset`` teleports the robot, which is no
-disturbance: the history is dropped too. Each state is judged with the gait in effect when it
-arrived. The robot never depends on the monitor: no controller waits for it, so killing it only
-stops the ELBO stream and the cadence response. A responding monitor (its override steers the
-gait) takes part in lockstep (``shared/lockstep.py``): its tick is done once the state is judged
-and any override sent.
+contiguous states that followed it). A state that goes back in time or repeats an older tick is
+rejected on ``monitor/error``; the newest tick again is the sim's lockstep resend (it waits on
+someone): judged once, acknowledged again. A gap in the ticks (lost samples, an overrun queue)
+drops the history and the monitor re-arms after a fresh window. A ``sim/reset`` teleports the
+robot, which is no disturbance: the history is dropped too. Each state is judged with the gait
+in effect when it arrived. The robot never depends on the monitor: no controller waits for it,
+so killing it only stops the ELBO stream and the cadence response. A responding monitor (its
+override steers the gait) takes part in lockstep (``shared/lockstep.py``): its tick is done once
+the state is judged and any override sent.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class MonitorNode:
         self._lock = threading.Lock()
         self._gait = GaitParams()
         self._last_k = -1
+        self._handled_k = -1  # the newest tick judged (loop thread)
         self._dropped = 0
         self._elbo_pub = runtime.publisher(keys.elbo, express=True)  # every sample: a whole log
         self._event_pub = runtime.publisher(keys.event, express=False)
@@ -52,7 +54,12 @@ class MonitorNode:
     # ------------------------------------------------------------------ Zenoh threads
     def _on_state(self, state: RobotState, _key: str) -> None:
         with self._lock:
-            if state.k <= self._last_k:
+            resent = state.k == self._last_k
+            if resent and self._handled_k == state.k:
+                self._tick_done(state.k)  # our tick may be what was lost
+            if resent:
+                return
+            if state.k < self._last_k:
                 raise MessageError(f"state for tick {state.k} after tick {self._last_k} "
                                    "(repeated or out of order)")
             self._last_k = state.k
@@ -65,7 +72,7 @@ class MonitorNode:
 
     def _on_reset(self, _msg: Reset, _key: str) -> None:
         with self._lock:
-            self._last_k = -1  # a reset may restart the tick count
+            self._last_k = self._handled_k = -1  # a reset may restart the tick count
         self._enqueue(_RESET)  # if the queue is full, the history is dropped at the gap anyway
 
     def _enqueue(self, item: object) -> None:
@@ -98,6 +105,8 @@ class MonitorNode:
             except ValueError as exc:
                 runtime.reject(keys.state, str(exc))
                 self._tick_done(state.k)
+                with self._lock:
+                    self._handled_k = state.k
                 continue
             if out.elbo is not None:
                 self._elbo_pub.put(out.elbo)
@@ -109,6 +118,7 @@ class MonitorNode:
                 self._override_pub.put(out.override)
             self._tick_done(state.k)
             with self._lock:
+                self._handled_k = state.k
                 dropped, self._dropped = self._dropped, 0
             if dropped:
                 runtime.report_error(keys.state, f"monitor behind: {dropped} states dropped")

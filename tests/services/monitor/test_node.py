@@ -84,6 +84,7 @@ def test_bad_input_is_rejected_on_the_error_key_and_the_monitor_keeps_working():
         for state in states[240:]:
             state_pub.put(encode(state))
             time.sleep(0.001)
+        state_pub.put(encode(states[-1]))  # the newest tick again: a lockstep resend, no error
         expected = len(bad_states) + len(bad_gaits) + 1
         assert wait_until(lambda: len(seen.get(KEYS.error("monitor"))) >= expected, 20.0), \
             f"{len(seen.get(KEYS.error('monitor')))} errors of {expected}"
@@ -95,6 +96,7 @@ def test_bad_input_is_rejected_on_the_error_key_and_the_monitor_keeps_working():
         session.close()
         assert monitor.poll() is None  # still running
     assert any("after tick" in e.reason for e in errors)
+    assert len(errors) == expected, [e.reason for e in errors]
     assert {e.key for e in errors} == {KEYS.state, KEYS.gait}
     # ELBO k = the newest state used: the first window ends at tick 158, known at 177, then
     # one sample every 2 ticks; the bad inputs did not disturb the stream.
