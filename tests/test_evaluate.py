@@ -11,6 +11,7 @@ import pytest
 
 from vaeloco.evaluate import (
     EvaluationConfig,
+    dataset_trot_lag_deg,
     evaluate,
     summary_row,
     trot_phase_lag,
@@ -18,6 +19,7 @@ from vaeloco.evaluate import (
     write_evaluation,
 )
 from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.vae_model import LatentInfo
 
 
 @pytest.mark.parametrize("lag_deg", [90.0, -90.0, 30.0, 170.0])
@@ -29,6 +31,27 @@ def test_phase_lag_fit_recovers_a_known_lag(lag_deg: float) -> None:
     fit = trot_phase_lag(phase, trot)
     assert fit["lag_deg"] == pytest.approx(lag_deg, abs=2.0)
     assert fit["amplitude"] == pytest.approx(0.9, rel=0.05) and fit["r2"] > 0.9
+
+
+@pytest.mark.parametrize("drive_sign", [1.0, -1.0])
+def test_the_datasets_lag_is_referred_to_the_drive_phase_as_the_closed_loop_one(drive_sign):
+    """Discovery phases the trot dim against z[d]; the closed loop against phi. With z[d] =
+    offset + sign A sin^3(phi) and trot = sin(phi - 90°), both must give -90°."""
+    freq_hz, rate_hz = 1.2, 400.0
+    t_s = np.arange(8000) / rate_hz
+    phase = 2.0 * np.pi * freq_hz * t_s
+    z_drive = 0.1 + drive_sign * 1.5 * np.sin(phase) ** 3
+    trot = np.sin(phase - np.pi / 2)
+    fourier = np.exp(-2j * np.pi * freq_hz * t_s)  # as shared.vae_latent phases the dims
+    c_drive = 2.0 * ((z_drive - z_drive.mean()) * fourier).mean()
+    c_trot = 2.0 * ((trot - trot.mean()) * fourier).mean()
+    latent = LatentInfo(drive_dim=0, trot_dim=1, drive_sign=drive_sign, drive_offset=0.1,
+                        drive_amplitude=1.5, trot_amplitude=1.0,
+                        trot_phase_rad=float(np.angle(c_trot * np.conj(c_drive))),
+                        gait_frequency_hz=freq_hz, z_nominal=[0.0, 0.0],
+                        posterior_var=[0.1, 0.1], mean_var=[1.0, 1.0])
+    assert dataset_trot_lag_deg(latent) == pytest.approx(-90.0, abs=1.0)
+    assert trot_phase_lag(phase, trot)["lag_deg"] == pytest.approx(-90.0, abs=1.0)
 
 
 def test_walking_range_is_the_unbroken_run_around_the_datasets_cadence() -> None:

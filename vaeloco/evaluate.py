@@ -39,7 +39,7 @@ from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
-from vaeloco.shared.vae_model import load_model
+from vaeloco.shared.vae_model import LatentInfo, load_model
 
 DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the dataset (§IV-A)
 
@@ -134,6 +134,14 @@ class Run:
 def swing_median_s(contact: np.ndarray) -> tuple[float, int]:
     swings = gait_metrics.swing_durations_s(contact, TICK_S)
     return (float(np.median(swings)) if swings.size else math.nan), int(swings.size)
+
+
+def dataset_trot_lag_deg(latent: LatentInfo) -> float:
+    """The held-out data's trot lag against the drive phase phi [deg, -180 ... 180], as
+    :func:`trot_phase_lag` measures it in closed loop. Discovery measures the trot dim's phase
+    against z[d] itself, and z[d] - offset = sign A sin^3(phi): with sign -1 that is phi + 180°."""
+    lag_deg = math.degrees(latent.trot_phase_rad) + (180.0 if latent.drive_sign < 0 else 0.0)
+    return math.remainder(lag_deg, 360.0)
 
 
 def trot_phase_lag(phase_rad: np.ndarray, trot: np.ndarray) -> dict[str, float]:
@@ -288,7 +296,7 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
         "config": asdict(config),
         "walks_swing_range_s": walking_range(rows["swings"]),
         "walks_at_s": walking,
-        "dataset_trot_lag_deg": math.degrees(latent.trot_phase_rad)
+        "dataset_trot_lag_deg": dataset_trot_lag_deg(latent)
         if latent is not None and latent.trot_dim is not None else None,
         **rows,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
