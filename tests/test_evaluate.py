@@ -79,3 +79,22 @@ def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:
     assert json.loads(path.read_text())["config"]["recipe"] == "quadrature"
     assert (tmp_path / "evaluation.md").read_text().startswith("# Closed-loop evaluation")
     assert (tmp_path / "evaluation.png").stat().st_size > 10_000
+
+
+# The 6/128 model trained on expert data at four cadences (`vaeloco dataset --swings`, 20k steps):
+# the deviation from the paper's one-cadence dataset under which its own recipe walks.
+CADENCES_MODEL = "training/anymal_b_l6_w128_cadences/milestones/step_0020000/model.pt"
+
+
+def test_the_paper_recipe_walks_the_fast_cadences_on_the_several_cadence_model() -> None:
+    """Paper recipe (z[d] written, the encoder gives the rest): the gait follows the drive at
+    0.25 s and 0.15 s, where the one-cadence model's shank hits the ground (BENCHMARKS.md)."""
+    config = EvaluationConfig.quick(recipe="paper", swings_s=(0.5, 0.25, 0.15))
+    result = evaluate(CADENCES_MODEL, config, progress=False)
+    by_swing = {row["swing_s"]: row for row in result["swings"]}
+    for swing_s in (0.5, 0.25, 0.15):
+        row = by_swing[swing_s]
+        assert row["fell"] is None and row["swings"] >= 4, row
+        assert abs(row["measured_swing_s"] / swing_s - 1.0) < 0.2, row
+    assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
+    assert result["vx"]["measured"] > 0.2 and result["wz"]["measured"] > 0.3
