@@ -171,6 +171,21 @@ class LogStream:
         except MessageError as exc:
             add(key, self.codec.schema(RAW_SCHEMA), self.codec.encode_raw(payload, str(exc)))
             return out
+        before, sequences = len(out), dict(self._sequences.next_sequence)
+        try:
+            self._add_decoded(key, msg, add, out, log_time_ns)
+        except (ValueError, OverflowError) as exc:
+            # A valid message its log form cannot hold (a robot time past the protobuf
+            # timestamp's int64 seconds): kept whole as raw, no record of it half-written.
+            del out[before:]
+            self._sequences.next_sequence = sequences
+            add(key, self.codec.schema(RAW_SCHEMA),
+                self.codec.encode_raw(payload, f"no log form: {exc}"))
+        return out
+
+    def _add_decoded(self, key: str, msg: Any, add: Any, out: list[LogRecord],
+                     log_time_ns: int) -> None:
+        """The records of a decoded message: ``add`` numbers them, scene records go to ``out``."""
         seq = getattr(msg, "seq", None)
         if isinstance(msg, Plan):
             add(key, self.codec.schema(PLAN_TICK_SCHEMA), self.codec.encode_plan_tick(msg), seq)
@@ -180,7 +195,7 @@ class LogStream:
                 if self.scene is not None:
                     out.append(self._foxglove_record(
                         SCENE_TOPIC, self.scene.planned_feet(msg, log_time_ns), log_time_ns))
-            return out
+            return
         add(key, self.codec.schema(msg.SCHEMA), self.codec.encode(msg), seq)
         if isinstance(msg, PlannerLatent) and msg.recipe != self._planner_recipe:
             self._planner_recipe = msg.recipe
@@ -195,7 +210,6 @@ class LogStream:
                     self.codec.encode_gait_phase(kind, leg, duration_s, msg.t))
             if self.scene is not None:
                 out += self._scene_records(msg, log_time_ns)
-        return out
 
     def _describe_now(self, key: str) -> bool:
         """The URDF goes out with the first sample, and again every ``describe_every_ticks``

@@ -64,3 +64,19 @@ def test_a_valid_state_round_trips_through_its_log_form():
     np.testing.assert_allclose(pb.q, state.q, rtol=4e-5)
     assert pb.k == state.k and abs(pb.timestamp.seconds + pb.timestamp.nanos * 1e-9
                                    - state.t) < 1e-9
+
+
+def test_a_valid_state_past_the_log_forms_timestamp_range_is_kept_raw():
+    """Robot time 9.3e18 s is a valid state (t >= 0) but no protobuf timestamp (int64 seconds):
+    the state is logged whole as raw, and the states around it in their own form."""
+    stream = LogStream("anymal_b", LogStreamConfig(with_scene=False))
+    first, far, after = (valid_message(RobotState, np.random.default_rng(seed))
+                         for seed in (4, 5, 6))
+    payload_far = msgpack.packb({**to_map(far), "t": 9.3e18}, use_bin_type=True)
+    logged = [[r for r in stream.records(KEYS.state, payload, 10**9) if r.topic == KEYS.state]
+              for payload in (encode(first), payload_far, encode(after))]
+    assert [[r.schema.name for r in records] for records in logged] == [
+        [RobotState.SCHEMA], [RAW_SCHEMA], [RobotState.SCHEMA]]
+    raw_cls = message_class_from_descriptors(RAW_SCHEMA, logged[1][0].schema.data)
+    assert raw_cls.FromString(logged[1][0].data).payload == payload_far
+    assert logged[2][0].sequence == after.seq
