@@ -75,7 +75,7 @@ def test_card(two_runs):
     assert on_disk["counts"] == card["counts"]
     assert card["parameters"]["seed"] == 5 and card["parameters"]["robot"] == "anymal_b"
     assert card["parameters"]["gait"] == {"swing_s": 0.5, "stance_s": 0.075,
-                                          "step_height_m": 0.1}
+                                          "step_height_m": 0.1, "swings_s": [0.5]}
     assert card["counts"]["episodes_kept"] == 2 and card["counts"]["episodes_dropped"] == 0
     assert card["counts"]["minutes_kept"] == pytest.approx(0.2)
     assert [e["seed"] for e in card["episodes"]] == [episode_seed(5, 0), episode_seed(5, 1)]

@@ -381,6 +381,12 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
     }
 
 
+def _swings_text(swings_s: list[float]) -> str:
+    if len(swings_s) == 1:
+        return f"swing {swings_s[0]} s"
+    return "swings " + ", ".join(f"{v}" for v in swings_s) + " s (one per episode in turn)"
+
+
 def dataset_info(path: Path) -> str:
     """A human-readable summary of a dataset card (``path``: the folder or its json)."""
     path = Path(path)
@@ -391,7 +397,7 @@ def dataset_info(path: Path) -> str:
     lines = [
         f"{card['name']}  ({card_path})",
         f"  created {card['created']}, seed {p['seed']}, {p['workers']} worker(s)",
-        f"  gait: swing {gait.get('swings_s', gait['swing_s'])} s, full stance "
+        f"  gait: {_swings_text(gait.get('swings_s', [gait['swing_s']]))}, full stance "
         f"{gait['stance_s']} s, step height {gait['step_height_m']} m; commands resampled "
         f"every {p['resample_s']} s from "
         + ", ".join(f"{k} {v}" for k, v in p["command_ranges"].items()),
