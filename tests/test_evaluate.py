@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,7 +84,8 @@ def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:
 
 # The 6/128 model trained on expert data at four cadences (`vaeloco dataset --swings`, 20k steps):
 # the deviation from the paper's one-cadence dataset under which its own recipe walks.
-CADENCES_MODEL = "training/anymal_b_l6_w128_cadences/milestones/step_0020000/model.pt"
+CADENCES_MODEL = (Path(__file__).resolve().parents[1]
+                  / "training/anymal_b_l6_w128_cadences/milestones/step_0020000/model.pt")
 
 
 def test_the_paper_recipe_walks_the_fast_cadences_on_the_several_cadence_model() -> None:
