@@ -166,3 +166,10 @@ def test_several_cadences_one_per_episode_in_turn(tmp_path):
                              progress=False, swings_s=(0.25,))
     assert again["speed"]["episodes_resumed"] == 1  # episode 1 was at 0.25 s already
     assert again["episodes"][0]["swing_median_s"] == pytest.approx(0.25, rel=0.1)
+
+
+def test_swings_outside_the_gait_contract_are_refused(tmp_path):
+    for swings_s in ((0.5, 0.9), (0.05,), ()):
+        with pytest.raises(ValueError, match="swing"):
+            generate_dataset("anymal_b", 0.1, 1, 0, tmp_path, swings_s=swings_s, progress=False)
+    assert not list(tmp_path.glob("episode_*"))

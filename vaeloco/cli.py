@@ -458,20 +458,12 @@ def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: 
 
 def _swings(text: str) -> tuple[float, ...]:
     """``--swings`` parsed and checked against the gait contract's swing range."""
-    from vaeloco.shared.messages import GaitParams
+    from vaeloco.dataset import check_swings
 
-    spec = GaitParams.field_specs()["swing_s"]
     try:
-        swings = tuple(float(part) for part in text.split(",") if part.strip())
+        return check_swings(tuple(float(part) for part in text.split(",") if part.strip()))
     except ValueError as exc:
-        raise click.BadParameter(f"not a list of numbers: {text!r}", param_hint="--swings") from exc
-    if not swings:
-        raise click.BadParameter("give at least one swing duration", param_hint="--swings")
-    for swing_s in swings:
-        if not spec.low <= swing_s <= spec.high:
-            raise click.BadParameter(f"swing {swing_s} s outside the gait contract's "
-                                     f"[{spec.low}, {spec.high}] s", param_hint="--swings")
-    return swings
+        raise click.BadParameter(str(exc), param_hint="--swings") from exc
 
 
 @dataset.command("info")

@@ -47,6 +47,7 @@ from vaeloco.shared import zmp
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
 from vaeloco.shared.episodes import Episode, EpisodeRecorder
 from vaeloco.shared.geometry import feet_world
+from vaeloco.shared.messages import GaitParams
 from vaeloco.shared.robots import get_robot
 
 # Uniform twist command ranges, base frame (ours: what the expert tracks; paper §IV-A samples
@@ -246,6 +247,19 @@ def _worker(job: EpisodeJob, progress: Any) -> dict[str, Any]:
     return summary
 
 
+def check_swings(swings_s: tuple[float, ...]) -> tuple[float, ...]:
+    """The dataset's swing durations [s], each within the gait contract's range (ValueError)."""
+    spec = GaitParams.field_specs()["swing_s"]
+    swings_s = tuple(float(v) for v in swings_s)
+    if not swings_s:
+        raise ValueError("give at least one swing duration")
+    for swing_s in swings_s:
+        if not spec.low <= swing_s <= spec.high:
+            raise ValueError(f"swing {swing_s} s outside the gait contract's "
+                             f"[{spec.low}, {spec.high}] s")
+    return swings_s
+
+
 def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: Path,
                      episode_s: float = 60.0, resample_s: float = 5.0,
                      progress: bool = True,
@@ -255,11 +269,7 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     episode i trots at swing ``swings_s[i % len(swings_s)]`` [s]."""
     if minutes <= 0.0 or episode_s <= 0.0 or resample_s <= 0.0:
         raise ValueError("minutes, episode_s and resample_s must be > 0")
-    swings_s = tuple(float(v) for v in swings_s)
-    if not swings_s:
-        raise ValueError("swings_s needs at least one swing duration")
-    for swing_s in swings_s:  # the expert's own validation, with its message
-        ExpertPlannerConfig(swing_s=swing_s)
+    swings_s = check_swings(swings_s)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     get_robot(robot)  # fail early on an unknown name

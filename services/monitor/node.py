@@ -55,15 +55,17 @@ class MonitorNode:
     def _on_state(self, state: RobotState, _key: str) -> None:
         with self._lock:
             resent = state.k == self._last_k
-            if resent and self._handled_k == state.k:
-                self._tick_done(state.k)  # our tick may be what was lost
-            if resent:
-                return
-            if state.k < self._last_k:
+            acknowledge_again = resent and self._handled_k == state.k
+            if not resent and state.k < self._last_k:
                 raise MessageError(f"state for tick {state.k} after tick {self._last_k} "
                                    "(repeated or out of order)")
-            self._last_k = state.k
+            if not resent:
+                self._last_k = state.k
             gait = self._gait
+        if resent:  # acknowledged outside the lock: a congested link never holds it
+            if acknowledge_again:
+                self._tick_done(state.k)  # our tick may be what was lost
+            return
         self._enqueue((state, gait))
 
     def _on_gait(self, gait: GaitParams, _key: str) -> None:
