@@ -75,7 +75,8 @@ def test_card(two_runs):
     assert on_disk["counts"] == card["counts"]
     assert card["parameters"]["seed"] == 5 and card["parameters"]["robot"] == "anymal_b"
     assert card["parameters"]["gait"] == {"swing_s": 0.5, "stance_s": 0.075,
-                                          "step_height_m": 0.1, "swings_s": [0.5]}
+                                          "step_height_m": 0.1, "swings_s": [0.5],
+                                          "stances_s": [0.075]}
     assert card["counts"]["episodes_kept"] == 2 and card["counts"]["episodes_dropped"] == 0
     assert card["counts"]["minutes_kept"] == pytest.approx(0.2)
     assert [e["seed"] for e in card["episodes"]] == [episode_seed(5, 0), episode_seed(5, 1)]
@@ -96,7 +97,7 @@ def test_card(two_runs):
         assert card_2["zmp_support_line_distance_m"]["planned_centroidal"][key] == \
             pytest.approx(value, abs=1e-6)
     text = dataset_info(first)
-    assert "2 kept of 2" in text and "swing 0.5 s" in text and "ZMP" in text
+    assert "2 kept of 2" in text and "swing 0.5 s, full stance 0.075 s" in text and "ZMP" in text
 
 
 def test_a_fallen_episode_is_dropped_and_listed(tmp_path, monkeypatch):
@@ -150,26 +151,43 @@ def test_an_interrupted_generation_resumes_from_the_finished_episodes(two_runs, 
 
 
 def test_several_cadences_one_per_episode_in_turn(tmp_path):
-    """--swings 0.5,0.25: episode 0 trots at 0.5 s, episode 1 at 0.25 s, as measured from the
-    robot's own contacts; the gait row and the card say so; resuming into that folder with
-    another cadence list keeps only the episodes whose cadence it did not change."""
+    """--swings 0.5,0.25 --stances 0.1,0.025: episode 0 trots at 0.5 s with 0.1 s of full
+    support, episode 1 at 0.25 s with 0.025 s, as measured from the robot's own contacts; the
+    gait row and the card say so; resuming into that folder with another gait list keeps only
+    the episodes whose gait it did not change."""
     card = generate_dataset("anymal_b", 0.2, 1, 3, tmp_path, episode_s=6.0, resample_s=3.0,
-                            progress=False, swings_s=(0.5, 0.25))
+                            progress=False, swings_s=(0.5, 0.25), stances_s=(0.1, 0.025))
     assert card["parameters"]["gait"]["swings_s"] == [0.5, 0.25]
+    assert card["parameters"]["gait"]["stances_s"] == [0.1, 0.025]
     measured = [e["swing_median_s"] for e in card["episodes"]]
     assert measured[0] == pytest.approx(0.5, rel=0.1)
     assert measured[1] == pytest.approx(0.25, rel=0.1)
-    for index, swing_s in ((0, 0.5), (1, 0.25)):
+    full_support = [e["full_stance_median_s"] for e in card["episodes"]]
+    assert full_support[0] == pytest.approx(0.1, abs=0.025)
+    assert full_support[1] == pytest.approx(0.025, abs=0.025)
+    for index, gait in ((0, (0.5, 0.1)), (1, (0.25, 0.025))):
         episode = Episode.load(tmp_path / f"episode_{index:04d}.npz")
-        assert np.all(episode["gait"][:, 0] == swing_s)
+        assert np.all(episode["gait"][:, :2] == gait)
     again = generate_dataset("anymal_b", 0.2, 1, 3, tmp_path, episode_s=6.0, resample_s=3.0,
-                             progress=False, swings_s=(0.25,))
-    assert again["speed"]["episodes_resumed"] == 1  # episode 1 was at 0.25 s already
+                             progress=False, swings_s=(0.25,), stances_s=(0.025,))
+    assert again["speed"]["episodes_resumed"] == 1  # episode 1 was at 0.25 s / 0.025 s already
     assert again["episodes"][0]["swing_median_s"] == pytest.approx(0.25, rel=0.1)
+    other_stance = generate_dataset("anymal_b", 0.1, 1, 3, tmp_path, episode_s=6.0,
+                                    resample_s=3.0, progress=False, swings_s=(0.25,),
+                                    stances_s=(0.05,))
+    assert other_stance["speed"]["episodes_resumed"] == 0  # same swing, another full support
 
 
 def test_swings_outside_the_gait_contract_are_refused(tmp_path):
     for swings_s in ((0.5, 0.9), (0.05,), ()):
         with pytest.raises(ValueError, match="swing"):
             generate_dataset("anymal_b", 0.1, 1, 0, tmp_path, swings_s=swings_s, progress=False)
+    assert not list(tmp_path.glob("episode_*"))
+
+
+def test_full_supports_that_do_not_fit_the_swings_are_refused(tmp_path):
+    for stances_s in ((0.075, 0.05, 0.02), (0.5,), (-0.01,), ()):
+        with pytest.raises(ValueError, match="full support"):
+            generate_dataset("anymal_b", 0.1, 1, 0, tmp_path, swings_s=(0.5, 0.25),
+                             stances_s=stances_s, progress=False)
     assert not list(tmp_path.glob("episode_*"))

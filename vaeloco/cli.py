@@ -441,9 +441,13 @@ def reset(robot: str, x_m: float, y_m: float, yaw_rad: float, connect: str,
 @click.option("--swings", "swings", default="0.5", show_default=True,
               help="Comma-separated swing durations [s], one per episode in turn (the paper's "
                    "dataset: 0.5 only; more are for measuring cadence coverage).")
+@click.option("--stances", "stances", default="0.075", show_default=True,
+              help="Comma-separated full-support durations [s]: one for every swing (the "
+                   "paper's 0.075), or one per swing in --swings' order.")
 @click.pass_context
 def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: int,
-            out: Path | None, episode_s: float, resample_s: float, swings: str) -> None:
+            out: Path | None, episode_s: float, resample_s: float, swings: str,
+            stances: str) -> None:
     """Generate the VAE's training data with the expert planner (sim + expert + WBC in one
     process per worker, lockstep); `vaeloco dataset info DIR` summarises one."""
     if ctx.invoked_subcommand is not None:
@@ -451,8 +455,10 @@ def dataset(ctx: click.Context, robot: str, minutes: float, workers: int, seed: 
     from vaeloco.dataset import generate_dataset
 
     out = out or Path("data") / robot
+    swings_s = _swings(swings)
     card = generate_dataset(robot, minutes, workers, seed, out, episode_s=episode_s,
-                            resample_s=resample_s, swings_s=_swings(swings))
+                            resample_s=resample_s, swings_s=swings_s,
+                            stances_s=_stances(stances, swings_s))
     click.echo(f"dataset in {out}: {card['counts']['episodes_kept']} episodes kept")
 
 
@@ -464,6 +470,17 @@ def _swings(text: str) -> tuple[float, ...]:
         return check_swings(tuple(float(part) for part in text.split(",") if part.strip()))
     except ValueError as exc:
         raise click.BadParameter(str(exc), param_hint="--swings") from exc
+
+
+def _stances(text: str, swings_s: tuple[float, ...]) -> tuple[float, ...]:
+    """``--stances`` parsed and checked against the swings and the gait contract's range."""
+    from vaeloco.dataset import check_stances
+
+    try:
+        return check_stances(tuple(float(part) for part in text.split(",") if part.strip()),
+                             swings_s)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--stances") from exc
 
 
 @dataset.command("info")

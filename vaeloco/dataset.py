@@ -7,9 +7,10 @@ Each worker process steps SimCore + ExpertPlanner + WbcCore in lockstep (no Zeno
 (base frame). Each tick records the RobotState the tick started from, the command in effect
 (``command_twist``), the planner's contact for that tick (``planned_contact``) and the gait
 (swing_s, stance_s, step height) as ``episode_<index>.npz`` (``shared.episodes``). The paper's
-dataset trots at one cadence (§IV-A: swing 0.5 s, our default); ``swings_s`` gives several, one
-per episode in turn (episode i at ``swings_s[i % len(swings_s)]``): an option for measuring what
-cadence coverage in the data does to the closed loop, not the paper's recipe. An episode
+dataset trots at one cadence (§IV-A: swing 0.5 s, full support 75 ms, our default); ``swings_s``
+gives several, one per episode in turn (episode i at ``swings_s[i % len(swings_s)]``), and
+``stances_s`` the full support of each (one for all, or one per swing): options for measuring what
+gait coverage in the data does to the closed loop, not the paper's recipe. An episode
 in which the robot falls (base below 0.3 m, or a body other than a foot on the ground) is dropped
 and listed in the card. Everything is seeded from (seed, episode index), so a seed gives the same
 arrays whatever the number of workers.
@@ -85,6 +86,7 @@ class EpisodeJob:
     resample_s: float
     out: str
     swing_s: float = ExpertPlannerConfig.swing_s
+    stance_s: float = ExpertPlannerConfig.stance_s
 
 
 def _distance_summary(values: np.ndarray) -> dict[str, Any]:
@@ -100,7 +102,7 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     """Simulate, measure and (unless the robot fell) save one episode; returns its summary
     with the ZMP distances (arrays, popped by the caller)."""
     start = time.perf_counter()
-    config = ExpertPlannerConfig(swing_s=job.swing_s)
+    config = ExpertPlannerConfig(swing_s=job.swing_s, stance_s=job.stance_s)
     loop = expert_loop(job.robot, seed=job.seed, planner_config=config,
                        wbc_config=expert_wbc_config(job.robot, DATASET_WBC_SWING_KP))
     rng = np.random.default_rng(job.seed)
@@ -136,7 +138,7 @@ def run_episode(job: EpisodeJob, progress: Any = None) -> dict[str, Any]:
     wall_s = time.perf_counter() - start
     summary: dict[str, Any] = {
         "index": job.index, "seed": job.seed, "duration_s": job.duration_s,
-        "swing_s": job.swing_s, "commands": commands, "wall_s": wall_s,
+        "swing_s": job.swing_s, "stance_s": job.stance_s, "commands": commands, "wall_s": wall_s,
         "sim_s_per_wall_s": len(recorder) * TICK_S / wall_s}
     if fell is not None:
         summary.update(fell=True, fell_at_s=len(recorder) * TICK_S, reason=fell)
@@ -230,9 +232,11 @@ def load_summary(job: EpisodeJob) -> dict[str, Any] | None:
     except (OSError, ValueError, KeyError):
         return None
     swing_s = summary.get("swing_s", ExpertPlannerConfig.swing_s)  # older: the one gait
+    stance_s = summary.get("stance_s", ExpertPlannerConfig.stance_s)
     if (summary.get("seed") != job.seed or summary.get("index") != job.index
             or not math.isclose(summary.get("duration_s", -1.0), job.duration_s)
-            or not math.isclose(swing_s, job.swing_s)):
+            or not math.isclose(swing_s, job.swing_s)
+            or not math.isclose(stance_s, job.stance_s)):
         return None
     if not summary["fell"]:
         if not (Path(job.out) / summary["file"]).exists():
@@ -260,16 +264,36 @@ def check_swings(swings_s: tuple[float, ...]) -> tuple[float, ...]:
     return swings_s
 
 
+def check_stances(stances_s: tuple[float, ...], swings_s: tuple[float, ...]) -> tuple[float, ...]:
+    """The full support [s] of each of ``swings_s`` (one value: the same for all), each within
+    the gait contract's range (ValueError)."""
+    spec = GaitParams.field_specs()["stance_s"]
+    stances_s = tuple(float(v) for v in stances_s)
+    if len(stances_s) == 1:
+        stances_s = stances_s * len(swings_s)
+    if len(stances_s) != len(swings_s):
+        raise ValueError(f"give one full support for all swings or one per swing "
+                         f"({len(swings_s)}), got {len(stances_s)}")
+    for stance_s in stances_s:
+        if not spec.low <= stance_s <= spec.high:
+            raise ValueError(f"full support {stance_s} s outside the gait contract's "
+                             f"[{spec.low}, {spec.high}] s")
+    return stances_s
+
+
 def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: Path,
                      episode_s: float = 60.0, resample_s: float = 5.0,
                      progress: bool = True,
-                     swings_s: tuple[float, ...] = (ExpertPlannerConfig.swing_s,)) -> dict:
+                     swings_s: tuple[float, ...] = (ExpertPlannerConfig.swing_s,),
+                     stances_s: tuple[float, ...] = (ExpertPlannerConfig.stance_s,)) -> dict:
     """Generate ``minutes`` of expert trotting as episodes in ``out``; returns the card (also
     written to ``out / "dataset.json"``). Episodes last ``episode_s`` (the last one the rest);
-    episode i trots at swing ``swings_s[i % len(swings_s)]`` [s]."""
+    episode i trots at swing ``swings_s[i % n]`` with full support ``stances_s[i % n]`` [s]
+    (``stances_s``: one value for all swings, or one per swing)."""
     if minutes <= 0.0 or episode_s <= 0.0 or resample_s <= 0.0:
         raise ValueError("minutes, episode_s and resample_s must be > 0")
     swings_s = check_swings(swings_s)
+    stances_s = check_stances(stances_s, swings_s)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     get_robot(robot)  # fail early on an unknown name
@@ -279,7 +303,7 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     count = math.ceil(total_s / episode_s - 1e-9)
     jobs = [EpisodeJob(robot, i, episode_seed(seed, i),
                        min(episode_s, total_s - i * episode_s), resample_s, str(out),
-                       swings_s[i % len(swings_s)])
+                       swings_s[i % len(swings_s)], stances_s[i % len(swings_s)])
             for i in range(count)]
     done = [summary for summary in map(load_summary, jobs) if summary is not None]
     done_indices = {summary["index"] for summary in done}
@@ -297,7 +321,7 @@ def generate_dataset(robot: str, minutes: float, workers: int, seed: int, out: P
     bar.close()
     elapsed_s = time.perf_counter() - start
     fresh_sim_s = sum(_simulated_s(summary) for summary in summaries)
-    card = _card(robot, minutes, workers, seed, episode_s, resample_s, swings_s,
+    card = _card(robot, minutes, workers, seed, episode_s, resample_s, swings_s, stances_s,
                  summaries + done, elapsed_s, fresh_sim_s, resumed=len(done))
     (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
     return card
@@ -334,7 +358,8 @@ def _simulated_s(summary: dict[str, Any]) -> float:
 
 
 def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
-          resample_s: float, swings_s: tuple[float, ...], summaries: list[dict[str, Any]],
+          resample_s: float, swings_s: tuple[float, ...], stances_s: tuple[float, ...],
+          summaries: list[dict[str, Any]],
           elapsed_s: float, fresh_sim_s: float, resumed: int) -> dict:
     """The dataset card; ``elapsed_s`` and ``fresh_sim_s`` are this run's (``resumed`` episodes
     came from an earlier run's summaries)."""
@@ -357,8 +382,9 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
             "robot": robot, "minutes": minutes, "workers": workers, "seed": seed,
             "episode_s": episode_s, "resample_s": resample_s, "rate_hz": CONTROL_RATE_HZ,
             "command_ranges": {k: list(v) for k, v in COMMAND_RANGES.items()},
-            "gait": {"swing_s": swings_s[0], "stance_s": config.stance_s,
-                     "step_height_m": config.step_height_m, "swings_s": list(swings_s)},
+            "gait": {"swing_s": swings_s[0], "stance_s": stances_s[0],
+                     "step_height_m": config.step_height_m, "swings_s": list(swings_s),
+                     "stances_s": list(stances_s)},
             "planner": dataclasses.asdict(config),
             "wbc_swing_kp": DATASET_WBC_SWING_KP,
             "wbc_joint_reference": WBC_JOINT_REFERENCE,
@@ -391,10 +417,16 @@ def _card(robot: str, minutes: float, workers: int, seed: int, episode_s: float,
     }
 
 
-def _swings_text(swings_s: list[float]) -> str:
+def _gait_text(gait: dict[str, Any]) -> str:
+    swings_s = gait.get("swings_s", [gait["swing_s"]])
+    stances_s = gait.get("stances_s", [gait["stance_s"]] * len(swings_s))
     if len(swings_s) == 1:
-        return f"swing {swings_s[0]} s"
-    return "swings " + ", ".join(f"{v}" for v in swings_s) + " s (one per episode in turn)"
+        return f"swing {swings_s[0]} s, full stance {stances_s[0]} s"
+    swings = "swings " + ", ".join(f"{v}" for v in swings_s) + " s"
+    if len(set(stances_s)) == 1:
+        return f"{swings} (one per episode in turn), full stance {stances_s[0]} s"
+    return (f"{swings} with full stances " + ", ".join(f"{v}" for v in stances_s)
+            + " s (one pair per episode in turn)")
 
 
 def dataset_info(path: Path) -> str:
@@ -407,8 +439,7 @@ def dataset_info(path: Path) -> str:
     lines = [
         f"{card['name']}  ({card_path})",
         f"  created {card['created']}, seed {p['seed']}, {p['workers']} worker(s)",
-        f"  gait: {_swings_text(gait.get('swings_s', [gait['swing_s']]))}, full stance "
-        f"{gait['stance_s']} s, step height {gait['step_height_m']} m; commands resampled "
+        f"  gait: {_gait_text(gait)}, step height {gait['step_height_m']} m; commands resampled "
         f"every {p['resample_s']} s from "
         + ", ".join(f"{k} {v}" for k, v in p["command_ranges"].items()),
         f"  episodes: {c['episodes_kept']} kept of {c['episodes_planned']} "
