@@ -100,3 +100,17 @@ def test_the_paper_recipe_walks_the_fast_cadences_on_the_several_cadence_model()
         assert abs(row["measured_swing_s"] / swing_s - 1.0) < 0.2, row
     assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
     assert result["vx"]["measured"] > 0.2 and result["wz"]["measured"] > 0.3
+
+
+def test_asking_for_a_cadence_map_that_is_not_there_is_a_usage_error(tmp_path) -> None:
+    from click.testing import CliRunner
+
+    from vaeloco.cli import main
+
+    model = tmp_path / "model.pt"
+    model.write_bytes(DEFAULT_MODEL.read_bytes())
+    result = CliRunner().invoke(main, ["evaluate", str(model), "--recipe", "paper",
+                                       "--cadence-map", "--quick", "--out", str(tmp_path / "e")])
+    assert result.exit_code == 2
+    assert "calibrate-cadence" in result.output
+    assert not (tmp_path / "e").exists()

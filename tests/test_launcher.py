@@ -50,8 +50,9 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
     import vaeloco.services.planner.node as planner_node
 
     monkeypatch.setattr(monitor_node, "main", lambda robot, config: seen.update(monitor=config))
-    monkeypatch.setattr(planner_node, "main", lambda robot, mode, stand, model_path, recipe:
-                        seen.update(planner=model_path))
+    monkeypatch.setattr(planner_node, "main",
+                        lambda robot, mode, stand, model_path, recipe, cadence_map:
+                        seen.update(planner=model_path, cadence_map=cadence_map))
     runner = CliRunner()
     for argv in (["run", "monitor", "--model", str(MODEL)],
                  ["run", "planner", "--planner-mode", "vae", "--model", str(MODEL)]):
@@ -59,3 +60,28 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
         assert result.exit_code == 0, result.output
     assert Path(seen["monitor"].model_path) == MODEL
     assert Path(seen["planner"]) == MODEL
+
+
+def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(monkeypatch,
+                                                                                tmp_path):
+    import json
+    import shutil
+
+    from vaeloco.shared.cadence_map import CadenceMap, cadence_map_path
+
+    monkeypatch.setattr(launcher, "Launcher", FakeLauncher)
+    model = tmp_path / "model.pt"
+    shutil.copy(MODEL, model)
+    argv = ["up", "--model", str(model), "--recipe", "paper", "--cadence-map", "--port", "0",
+            "--duration", "1"]
+    refused = CliRunner().invoke(main, argv)
+    assert refused.exit_code == 2 and "calibrate-cadence" in refused.output
+    cadence = CadenceMap((0.1, 0.5), (0.12, 0.45))
+    cadence_map_path(model, "paper").write_text(json.dumps(cadence.to_json("paper", "0" * 64)))
+    result = CliRunner().invoke(main, argv)
+    assert result.exit_code == 0, result.output
+    assert "recipe paper + cadence map" in result.output
+    services = dict(FakeLauncher.plans[-1].services)
+    assert "--cadence-map" in services["planner"]
+    assert not any("--cadence-map" in args for name, args in services.items()
+                   if name != "planner")

@@ -22,6 +22,10 @@ credentials_option = click.option(
     envvar="VAELOCO_CREDENTIALS",
     help="Folder made by `vaeloco credentials make` (also $VAELOCO_CREDENTIALS); without it "
          "the session logs in as nobody, which only an open router accepts.")
+cadence_map_option = click.option(
+    "--cadence-map", is_flag=True,
+    help="VAE planner: drive at the swing the checkpoint's measured cadence map gives for the "
+         "commanded one (ours; `vaeloco calibrate-cadence` makes the map).")
 
 
 @click.group()
@@ -56,6 +60,7 @@ def main(log_level: str) -> None:
               show_default=True,
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
+@cadence_map_option
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 @click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
               flag_value=8765, default=None,
@@ -72,8 +77,8 @@ def main(log_level: str) -> None:
                    "(default: the sim's 20 s).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       recipe: str, verbose: bool, foxglove_port: int | None, credentials: Path | None,
-       no_access_control: bool, drive_hold_s: float | None) -> None:
+       recipe: str, cadence_map: bool, verbose: bool, foxglove_port: int | None,
+       credentials: Path | None, no_access_control: bool, drive_hold_s: float | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
     The default is the demo: the VAE planner walks a square while the gait changes.
@@ -87,13 +92,17 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
     if scenario != "none" and planner not in ("vae", "expert"):
         raise click.BadParameter(f"a scenario needs a walking planner (vae or expert), "
                                  f"not {planner!r}", param_hint="--scenario")
+    if planner == "vae":
+        from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+        _check_cadence_map(model_path or DEFAULT_MODEL, recipe, cadence_map)
     try:
         launch(robot, duration, record_dir, port, lockstep=lockstep,
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
                foxglove_port=foxglove_port, access_control=not no_access_control,
-               credentials=credentials, drive_hold_s=drive_hold_s)
+               credentials=credentials, drive_hold_s=drive_hold_s, cadence_map=cadence_map)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -232,6 +241,7 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
               show_default=True, help="Which plan source.")
 @model_option
 @recipe_option
+@cadence_map_option
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="stand: lateral sway amplitude, m.")
 @click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
@@ -242,8 +252,8 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
               help="stand: stand on three legs, lifting this foot 10 cm.")
 def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
                 credentials: Path | None, planner_mode: str, model_path: Path | None,
-                recipe: str, sway_lateral: float, sway_yaw: float, sway_hz: float,
-                lift_leg: str | None) -> None:
+                recipe: str, cadence_map: bool, sway_lateral: float, sway_yaw: float,
+                sway_hz: float, lift_leg: str | None) -> None:
     """The plan source (stand, expert or VAE): planner/plan (and planner/latent) out."""
     _service_environment("planner", zenoh_mode, connect, listen, credentials)
     from vaeloco.services.planner.node import main as planner_main
@@ -252,7 +262,7 @@ def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen:
     planner_main(robot, planner_mode, StandPlannerConfig(
         sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
         lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
-        recipe=recipe)
+        recipe=recipe, cadence_map=cadence_map)
 
 
 @run.command("wbc")
@@ -602,23 +612,61 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @robot_option
 @click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
               show_default=True, help="Latent recipe of the VAE planner.")
+@cadence_map_option
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Output folder (default: runs/evaluate/<model>_<recipe>).")
-def evaluate_command(model_path: Path | None, robot: str, recipe: str, quick: bool,
-                     out_dir: Path | None) -> None:
+              help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")
+def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_map: bool,
+                     quick: bool, out_dir: Path | None) -> None:
     """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
     walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
     from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
     from vaeloco.shared.model_paths import DEFAULT_MODEL
 
     model_path = model_path or DEFAULT_MODEL
-    config = (EvaluationConfig.quick if quick else EvaluationConfig)(robot=robot, recipe=recipe)
+    _check_cadence_map(model_path, recipe, cadence_map)
+    config = (EvaluationConfig.quick if quick else EvaluationConfig)(
+        robot=robot, recipe=recipe, cadence_map=cadence_map)
     result = evaluate(model_path, config)
-    out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}"
+    suffix = "_cadence" if cadence_map else ""
+    out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}{suffix}"
     path = write_evaluation(result, out_dir)
     click.echo(markdown(result))
     click.echo(f"written: {path} (+ .md, .png)")
+
+
+def _check_cadence_map(model_path: Path, recipe: str, cadence_map: bool) -> None:
+    """With ``--cadence-map``, the map must exist and be valid (else a clear usage error)."""
+    if not cadence_map:
+        return
+    from vaeloco.shared.cadence_map import load_cadence_map
+
+    try:
+        load_cadence_map(model_path, recipe)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--cadence-map") from None
+
+
+@main.command("calibrate-cadence")
+@click.argument("model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+                required=False)
+@robot_option
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
+              show_default=True, help="Latent recipe of the VAE planner.")
+def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) -> None:
+    """Measure a checkpoint's cadence map (lockstep, in-process, about 2 min): the robot's
+    swing at each of 10 drive swings, written as cadence_<recipe>.json beside the model."""
+    from vaeloco.cadence_calibration import calibrate_cadence, table
+    from vaeloco.shared.cadence_map import cadence_map_path
+    from vaeloco.shared.model_paths import DEFAULT_MODEL
+
+    model_path = model_path or DEFAULT_MODEL
+    try:
+        data = calibrate_cadence(model_path, recipe, robot)
+    except ValueError as exc:
+        raise click.ClickException(f"no cadence map: {exc}") from None
+    click.echo(table(data))
+    click.echo(f"written: {cadence_map_path(model_path, recipe)}")
 
 
 @main.command("envelope")

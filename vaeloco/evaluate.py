@@ -48,6 +48,7 @@ DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the d
 class EvaluationConfig:
     robot: str = "anymal_b"
     recipe: str = "quadrature"
+    cadence_map: bool = False  # drive at the checkpoint's measured cadence map (ours)
     swings_s: tuple[float, ...] = (0.6, 0.5, 0.4, 0.3125, 0.25, 0.2, 0.15, 0.125, 0.1)
     warmup_s: float = 3.0  # trotting at the dataset's gait before each row's request
     settle_s: float = 2.0  # after a request, before measuring
@@ -96,7 +97,8 @@ class Run:
     def __init__(self, model_path: Path, config: EvaluationConfig) -> None:
         self.loop = vae_loop(config.robot, seed=config.seed,
                              planner_config=VaePlannerConfig(model_path=Path(model_path),
-                                                             recipe=config.recipe))
+                                                             recipe=config.recipe,
+                                                             cadence_map=config.cadence_map))
         self.latent = self.loop.planner.latent
         self.amplitude = float(self.latent.drive_amplitude)
         self.trace = Trace()
@@ -280,7 +282,7 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
              ("vx", lambda: twist_row(model_path, config, "vx")),
              ("wz", lambda: twist_row(model_path, config, "wz"))]
     rows: dict[str, Any] = {"swings": []}
-    bar = tqdm(jobs, desc=f"evaluate ({config.recipe})", disable=not progress)
+    bar = tqdm(jobs, desc=f"evaluate ({recipe_label(asdict(config))})", disable=not progress)
     for name, job in bar:
         bar.set_postfix_str(name)
         row = job()
@@ -321,11 +323,16 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
+def recipe_label(config: dict[str, Any]) -> str:
+    """The recipe as results name it: ``paper``, or ``paper + cadence map``."""
+    return config["recipe"] + (" + cadence map" if config.get("cadence_map") else "")
+
+
 def markdown(result: dict[str, Any]) -> str:
     """The evaluation as a markdown table (what BENCHMARKS.md quotes)."""
     cfg = result["config"]
     lines = [f"# Closed-loop evaluation: {model_name(result['model'])} "
-             f"({result['model_steps']} steps), recipe `{cfg['recipe']}`", "",
+             f"({result['model_steps']} steps), recipe `{recipe_label(cfg)}`", "",
              f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %) from the "
              f"dataset's cadence without a gap: {result['walks_swing_range_s']} s; at all: "
              f"{result['walks_at_s']} s. Trot dim lag to the drive at the dataset's "
@@ -388,7 +395,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     ax2.set_ylabel("encoder trot dim lag to the drive [°]")
     ax2.set_ylim(-180, 180)
     fig.suptitle(f"{model_name(result['model'])}, {result['model_steps']} steps, "
-                 f"recipe {result['config']['recipe']}")
+                 f"recipe {recipe_label(result['config'])}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -427,7 +434,7 @@ def summary_row(result: dict[str, Any]) -> str:
     walks = result["walks_swing_range_s"]
     twist = " / ".join("fell" if result[a]["fell"] else f"{100 * result[a]['error']:+.0f} %"
                        for a in ("vx", "wz"))
-    return (f"| {result['model_steps']} | {result['config']['recipe']} | "
+    return (f"| {result['model_steps']} | {recipe_label(result['config'])} | "
             f"{'–' if walks is None else f'{walks[0]:g}–{walks[1]:g}'} | "
             + " | ".join(error(s) for s in SUMMARY_SWINGS_S)
             + f" | {full_text} | {twist} | " + " / ".join(lag(s) for s in (0.3125, 0.25, 0.15))

@@ -90,6 +90,7 @@ class LaunchPlan:
     scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
+    cadence_map: bool = False  # the VAE planner drives at the model's measured cadence map (ours)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
     drive_hold_s: float | None = None  # how long the drives hold without commands; None: theirs
     # The router checks logins and every service is its client (zenoh_access.py says why);
@@ -112,8 +113,9 @@ class LaunchPlan:
                                            *self._model_args()]))
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
+            cadence = ["--cadence-map"] if self.cadence_map and self.planner == "vae" else []
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
-                                              *self._model_args()]))
+                                              *cadence, *self._model_args()]))
             if self.monitor:
                 respond = [] if self.monitor_respond else ["--no-respond"]
                 self.services.append(("monitor", [*respond, *self._model_args()]))
@@ -327,7 +329,8 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        model_path: Path | None = None, monitor_respond: bool = False,
        recipe: str = "quadrature", verbose: bool = False,
        foxglove_port: int | None = None, access_control: bool = True,
-       credentials: Path | None = None, drive_hold_s: float | None = None) -> Path | None:
+       credentials: Path | None = None, drive_hold_s: float | None = None,
+       cadence_map: bool = False) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -345,10 +348,12 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
     plan = LaunchPlan(robot, duration_s, record_dir, lockstep, planner, scenario=scenario,
                       model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
                       foxglove_port=foxglove_port, access_control=access_control,
-                      credentials=credentials, drive_hold_s=drive_hold_s)
+                      credentials=credentials, drive_hold_s=drive_hold_s,
+                      cadence_map=cadence_map)
     plan.build()
     launcher = Launcher(plan, port, verbose)
-    recipe_note = f", recipe {recipe}" if planner == "vae" else ""
+    recipe_note = (f", recipe {recipe}{' + cadence map' if cadence_map else ''}"
+                   if planner == "vae" else "")
     print(f"vaeloco up: {robot}, planner {planner}{recipe_note}, router on {launcher.endpoint}",
           flush=True)
     if foxglove_port is not None:

@@ -48,7 +48,8 @@ class PlannerParts:
 
 
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
-                 model_path: str | None = None, recipe: str = "quadrature") -> PlannerParts:
+                 model_path: str | None = None, recipe: str = "quadrature",
+                 cadence_map: bool = False) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(stand.plan, stand.reset)
@@ -61,11 +62,15 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
         paths = {} if model_path is None else {"model_path": Path(model_path)}
-        config = VaePlannerConfig(recipe=recipe, **paths)
+        config = VaePlannerConfig(recipe=recipe, cadence_map=cadence_map, **paths)
         vae = VaePlanner(config, get_robot(robot))
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
                  vae.latent.drive_dim)
+        if vae.cadence is not None:
+            log.info("vae planner: cadence map on: drive swing %s s for commanded %s s",
+                     [round(vae.drive_swing_s(s), 4) for s in (0.5, 0.25, 0.125)],
+                     [0.5, 0.25, 0.125])
         return PlannerParts(vae.plan, vae.reset, vae.observe, vae.latent_message)
     raise ValueError(f"planner mode {mode!r} is not one of {PLANNER_MODES}")
 
@@ -150,7 +155,8 @@ class PlannerNode:
 
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
-         model_path: str | None = None, recipe: str = "quadrature") -> None:
-    parts = make_planner(mode, robot, stand_config, model_path, recipe)
+         model_path: str | None = None, recipe: str = "quadrature",
+         cadence_map: bool = False) -> None:
+    parts = make_planner(mode, robot, stand_config, model_path, recipe, cadence_map)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         PlannerNode(runtime, parts, mode).run()

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
+from vaeloco.shared.cadence_map import load_cadence_map
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
 from vaeloco.shared.drive_signal import DriveSignal
 from vaeloco.shared.features import FEATURE_SLICES, FeatureBuffer
@@ -66,6 +67,10 @@ class VaePlannerConfig:
     # with it from the drive's phase (shared.latent_phase), which the shipped models need to
     # leave the dataset's cadence.
     recipe: str = "quadrature"
+    # Ours, off by default (the paper: the drive's period is the swing, §III-A): drive at the
+    # swing the checkpoint's measured cadence map gives for the commanded one
+    # (shared.cadence_map, ``cadence_<recipe>.json`` beside the model).
+    cadence_map: bool = False
 
     def __post_init__(self) -> None:
         if self.recipe not in LATENT_RECIPES:
@@ -93,6 +98,8 @@ class VaePlanner:
         self.features = FeatureBuffer(robot.torque_limit_nm, cfg.n_states, cfg.stride,
                                       self.model.anchor)
         self.drive = DriveSignal(CONTROL_RATE_HZ, self.latent.drive_calibration())
+        self.cadence = (load_cadence_map(config.model_path, config.recipe)
+                        if config.cadence_map else None)
         self.phase = (LatentPhase.from_latent(self.latent) if config.recipe == "quadrature"
                       else None)
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, CONTROL_RATE_HZ)
@@ -141,6 +148,10 @@ class VaePlanner:
             self.features.push(state)
             self._observed_k = state.k
 
+    def drive_swing_s(self, swing_s: float) -> float:
+        """The drive's swing [s] for a commanded one: the same, or the cadence map's."""
+        return swing_s if self.cadence is None else self.cadence.drive_swing_s(swing_s)
+
     def plan(self, state: RobotState, gait: GaitParams) -> Plan:
         """The plan for tick ``state.k`` (observes ``state`` first)."""
         self.observe(state)
@@ -152,9 +163,10 @@ class VaePlanner:
                                                   MAX_CATCH_UP_TICKS)
         self._planned_k = state.k
         mu, _ = self.model.encode_raw(self.features.window())
+        swing_s = self.drive_swing_s(gait.swing_s)
         for _ in range(ticks):
             phase_rad = self.drive.phase_unwrapped_rad  # the phase of this tick's drive value
-            drive = self.drive.step(gait.swing_s, gait.stance_s, gait.amplitude)
+            drive = self.drive.step(swing_s, gait.stance_s, gait.amplitude)
         z = mu.astype(np.float64)
         self.last_z_encoded = z.copy()
         z[self.latent.drive_dim] = self.latent.drive_offset + self.latent.drive_sign * drive

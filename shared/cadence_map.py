@@ -1,0 +1,110 @@
+"""A checkpoint's measured cadence map: the drive's swing that makes the robot swing as commanded.
+
+The paper sets the drive's time period to the swing duration (§III-A: "T_k is equal to the swing
+duration") and maps the drive's parameters to the gait's (§I: "mapped explicitly"). In our closed
+loop the robot's measured swing is not the drive's one-for-one (with the ``paper`` recipe the
+encoder infers the other latent dims, and a model pulls the gait towards the cadences it was
+trained on: e.g. a drive of 0.5 s walks at 0.43 s). The map, measured per checkpoint and recipe
+in closed loop (``vaeloco calibrate-cadence``: each point a lockstep run at one drive swing, the
+robot's swing median from its contacts), is inverted to give the drive swing for a commanded
+one. It is ours, an option (``VaePlannerConfig.cadence_map``), never on by default.
+
+File: ``cadence_<recipe>.json`` beside the checkpoint, format :data:`CADENCE_FORMAT`, with the
+points and the checkpoint's sha256.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CADENCE_FORMAT = "vaeloco.cadence/1"
+MIN_DRIVE_SWING_S = 0.05  # the drive swing the map may ask for, at most this fast ...
+MAX_DRIVE_SWING_S = 1.0  # ... and this slow
+
+
+def cadence_map_path(model_path: Path, recipe: str) -> Path:
+    """Where a checkpoint's cadence map for ``recipe`` lives: beside it."""
+    return Path(model_path).parent / f"cadence_{recipe}.json"
+
+
+@dataclass(frozen=True)
+class CadenceMap:
+    """Measured pairs (drive swing [s], the robot's swing [s]); the measured swing must grow
+    with the drive's (a map that folds back cannot be inverted)."""
+
+    drive_swings_s: tuple[float, ...]
+    measured_swings_s: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        drive = np.asarray(self.drive_swings_s, dtype=float)
+        measured = np.asarray(self.measured_swings_s, dtype=float)
+        if drive.ndim != 1 or drive.shape != measured.shape or drive.size < 2:
+            raise ValueError("a cadence map needs at least two (drive, measured) pairs")
+        if not (np.all(np.isfinite(drive)) and np.all(np.isfinite(measured))
+                and np.all(drive > 0.0) and np.all(measured > 0.0)):
+            raise ValueError("cadence map swings must be finite and > 0 s")
+        order = np.argsort(drive)
+        if np.any(np.diff(drive[order]) <= 0.0) or np.any(np.diff(measured[order]) <= 0.0):
+            pairs = sorted(zip(drive.tolist(), measured.tolist(), strict=True))
+            raise ValueError(f"the measured swing must grow with the drive swing (pairs {pairs})")
+
+    def drive_swing_s(self, swing_s: float) -> float:
+        """The drive swing [s] that walks at ``swing_s``: linear between the measured points,
+        the ratio of the nearest end beyond them; within [MIN, MAX]_DRIVE_SWING_S."""
+        drive = np.sort(np.asarray(self.drive_swings_s, dtype=float))
+        measured = np.sort(np.asarray(self.measured_swings_s, dtype=float))
+        if swing_s < measured[0]:
+            value = swing_s * drive[0] / measured[0]
+        elif swing_s > measured[-1]:
+            value = swing_s * drive[-1] / measured[-1]
+        else:
+            value = float(np.interp(swing_s, measured, drive))
+        return float(min(MAX_DRIVE_SWING_S, max(MIN_DRIVE_SWING_S, value)))
+
+    def to_json(self, recipe: str, model_sha256: str, **extra: Any) -> dict[str, Any]:
+        return {"format": CADENCE_FORMAT, "recipe": recipe, "model_sha256": model_sha256,
+                "drive_swings_s": list(self.drive_swings_s),
+                "measured_swings_s": list(self.measured_swings_s), **extra}
+
+
+def load_cadence_map(model_path: Path, recipe: str) -> CadenceMap:
+    """The map beside ``model_path`` for ``recipe`` (ValueError, saying what to run, when there
+    is none or it is not a valid map)."""
+    path = cadence_map_path(model_path, recipe)
+    if not path.exists():
+        raise ValueError(f"no cadence map {path}: run `vaeloco calibrate-cadence {model_path} "
+                         f"--recipe {recipe}`")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path} unreadable: {exc}") from None
+    if data.get("format") != CADENCE_FORMAT or data.get("recipe") != recipe:
+        raise ValueError(f"{path} is not a {CADENCE_FORMAT} map for recipe {recipe}")
+    try:
+        return CadenceMap(tuple(float(v) for v in data["drive_swings_s"]),
+                          tuple(float(v) for v in data["measured_swings_s"]))
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def fit_points(rows: list[dict[str, Any]]) -> CadenceMap:
+    """The map from calibration rows (``drive_swing_s``, ``measured_swing_s``, ``fell``): the
+    rows that walked, keeping the longest run in which the measured swing grows."""
+    usable = sorted((r for r in rows if r["fell"] is None
+                     and math.isfinite(r["measured_swing_s"])), key=lambda r: r["drive_swing_s"])
+    best: list[dict[str, Any]] = []
+    run: list[dict[str, Any]] = []
+    for row in usable:
+        if run and row["measured_swing_s"] <= run[-1]["measured_swing_s"]:
+            run = []
+        run.append(row)
+        if len(run) > len(best):
+            best = list(run)
+    return CadenceMap(tuple(r["drive_swing_s"] for r in best),
+                      tuple(r["measured_swing_s"] for r in best))

@@ -1,0 +1,73 @@
+"""The cadence map: measured (drive swing, robot's swing) pairs inverted to the drive swing that
+walks at a commanded one; bad maps and files are refused with a reason."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from vaeloco.shared.cadence_map import (
+    CADENCE_FORMAT,
+    MIN_DRIVE_SWING_S,
+    CadenceMap,
+    cadence_map_path,
+    fit_points,
+    load_cadence_map,
+)
+
+# A model that walks slower than the drive at fast cadences and faster at slow ones.
+MEASURED = CadenceMap(drive_swings_s=(0.1, 0.125, 0.25, 0.5, 0.6),
+                      measured_swings_s=(0.124, 0.165, 0.26, 0.43, 0.50))
+
+
+def test_the_map_inverts_the_measured_points() -> None:
+    for drive, measured in zip(MEASURED.drive_swings_s, MEASURED.measured_swings_s, strict=True):
+        assert MEASURED.drive_swing_s(measured) == pytest.approx(drive)
+    # between two points: on the line between them
+    assert MEASURED.drive_swing_s(0.5 * (0.26 + 0.43)) == pytest.approx(0.375)
+
+
+def test_beyond_the_measured_points_the_end_ratio_holds_within_limits() -> None:
+    assert MEASURED.drive_swing_s(0.6) == pytest.approx(0.6 * 0.6 / 0.5)
+    assert MEASURED.drive_swing_s(0.1) == pytest.approx(0.1 * 0.1 / 0.124)
+    assert MEASURED.drive_swing_s(0.01) == MIN_DRIVE_SWING_S
+
+
+@pytest.mark.parametrize("drive, measured", [
+    ((0.1, 0.2, 0.3), (0.15, 0.3, 0.25)),  # folds back: cannot be inverted
+    ((0.1, 0.1), (0.15, 0.2)),  # the same drive twice
+    ((0.1, 0.2), (0.15, math.nan)),
+    ((0.1, 0.2), (0.0, 0.2)),
+    ((0.2,), (0.2,)),
+])
+def test_a_map_that_cannot_be_inverted_is_refused(drive, measured) -> None:
+    with pytest.raises(ValueError, match="cadence map|measured swing"):
+        CadenceMap(drive, measured)
+
+
+def test_fit_keeps_the_rows_that_walked_in_order() -> None:
+    rows = [{"drive_swing_s": 0.6, "measured_swing_s": 0.5, "fell": None},
+            {"drive_swing_s": 0.45, "measured_swing_s": 0.41, "fell": None},
+            {"drive_swing_s": 0.3, "measured_swing_s": 0.31, "fell": None},
+            {"drive_swing_s": 0.15, "measured_swing_s": math.nan, "fell": "base height"},
+            {"drive_swing_s": 0.1, "measured_swing_s": 0.33, "fell": None}]  # lost the gait
+    fitted = fit_points(rows)
+    assert fitted.drive_swings_s == (0.3, 0.45, 0.6)
+
+
+def test_a_missing_or_foreign_file_says_what_to_run(tmp_path) -> None:
+    model = tmp_path / "model.pt"
+    with pytest.raises(ValueError, match="calibrate-cadence"):
+        load_cadence_map(model, "paper")
+    path = cadence_map_path(model, "paper")
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="unreadable"):
+        load_cadence_map(model, "paper")
+    path.write_text(json.dumps(MEASURED.to_json("quadrature", "0" * 64)))
+    with pytest.raises(ValueError, match="recipe paper"):
+        load_cadence_map(model, "paper")
+    path.write_text(json.dumps(MEASURED.to_json("paper", "0" * 64)))
+    assert load_cadence_map(model, "paper") == MEASURED
+    assert json.loads(path.read_text())["format"] == CADENCE_FORMAT
