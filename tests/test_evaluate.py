@@ -114,3 +114,27 @@ def test_asking_for_a_cadence_map_that_is_not_there_is_a_usage_error(tmp_path) -
     assert result.exit_code == 2
     assert "calibrate-cadence" in result.output
     assert not (tmp_path / "e").exists()
+
+
+# The 6/128 trained on the four cadences time-scaled (`--stances`: full support 15 % of the swing
+# at each, 20k steps), with its measured cadence map beside it (`vaeloco calibrate-cadence`).
+TIMESCALED_MODEL = (Path(__file__).resolve().parents[1]
+                    / "training/anymal_b_l6_w128_timescaled/milestones/step_0020000/model.pt")
+
+
+def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
+    """Paper recipe + the measured cadence map, lockstep: the measured swing within 15 % of the
+    command over 312.5 -> 125 ms, full support at stance 0 (swing 125 ms) within the paper's
+    ≤ 25 ms, stand and resume, no fall anywhere (BENCHMARKS.md, "Time-scaled cadences")."""
+    config = EvaluationConfig.quick(recipe="paper", cadence_map=True,
+                                    swings_s=(0.3125, 0.25, 0.15, 0.125))
+    result = evaluate(TIMESCALED_MODEL, config, progress=False)
+    for row in result["swings"]:
+        assert row["fell"] is None and row["swings"] >= 4, row
+        assert abs(row["measured_swing_s"] / row["swing_s"] - 1.0) < 0.15, row
+    fastest = result["stance_0_fastest"]
+    assert fastest["fell"] is None and fastest["swing_s"] == 0.125
+    assert fastest["full_support_median_s"] <= 0.025, fastest
+    assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
+    assert result["mid_swing_change"]["fell"] is None
+    assert result["vx"]["fell"] is None and result["wz"]["fell"] is None
