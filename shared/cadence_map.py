@@ -9,6 +9,9 @@ in closed loop (``vaeloco calibrate-cadence``: each point a lockstep run at one 
 robot's swing median from its contacts), is inverted to give the drive swing for a commanded
 one. It is ours, an option (``VaePlannerConfig.cadence_map``), never on by default.
 
+The map never drives outside the drive swings it was measured at (a command beyond them gets the
+nearest end's drive): a drive swing no run has walked is not one to try on the robot.
+
 File: ``cadence_<recipe>.json`` beside the checkpoint, format :data:`CADENCE_FORMAT`, with the
 points and the checkpoint's sha256.
 """
@@ -24,8 +27,6 @@ from typing import Any
 import numpy as np
 
 CADENCE_FORMAT = "vaeloco.cadence/1"
-MIN_DRIVE_SWING_S = 0.05  # the drive swing the map may ask for, at most this fast ...
-MAX_DRIVE_SWING_S = 1.0  # ... and this slow
 
 
 def cadence_map_path(model_path: Path, recipe: str) -> Path:
@@ -56,16 +57,10 @@ class CadenceMap:
 
     def drive_swing_s(self, swing_s: float) -> float:
         """The drive swing [s] that walks at ``swing_s``: linear between the measured points,
-        the ratio of the nearest end beyond them; within [MIN, MAX]_DRIVE_SWING_S."""
+        the nearest end's drive beyond them (never a drive swing that was not measured)."""
         drive = np.sort(np.asarray(self.drive_swings_s, dtype=float))
         measured = np.sort(np.asarray(self.measured_swings_s, dtype=float))
-        if swing_s < measured[0]:
-            value = swing_s * drive[0] / measured[0]
-        elif swing_s > measured[-1]:
-            value = swing_s * drive[-1] / measured[-1]
-        else:
-            value = float(np.interp(swing_s, measured, drive))
-        return float(min(MAX_DRIVE_SWING_S, max(MIN_DRIVE_SWING_S, value)))
+        return float(np.interp(swing_s, measured, drive))  # np.interp holds the ends
 
     def to_json(self, recipe: str, model_sha256: str, **extra: Any) -> dict[str, Any]:
         return {"format": CADENCE_FORMAT, "recipe": recipe, "model_sha256": model_sha256,

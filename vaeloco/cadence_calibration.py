@@ -1,9 +1,10 @@
 """``vaeloco calibrate-cadence MODEL --recipe R``: measure a checkpoint's cadence map.
 
-Each point is a fresh lockstep run of :func:`vaeloco.evaluate.swing_row` with the map off: the
-drive at one swing, the robot's swing median measured from the sim's contacts. The points lie
-between the evaluation's swings (:data:`DRIVE_SWINGS_S`; and at the gait contract's ends), so an
-evaluation with the map judges it at swings it was not measured at. The result,
+Each point is a fresh lockstep run measured as an evaluation's swing row, the map off: the drive
+at one swing (``VaePlanner.drive_swing_override_s``), the robot's swing median measured from the
+sim's contacts. The points lie between the evaluation's swings and beyond both its ends
+(:data:`DRIVE_SWINGS_S`), so an evaluation with the map judges it at swings it was not measured
+at, and the map (which never drives outside its points) covers the whole contract. The result,
 ``cadence_<recipe>.json`` beside the checkpoint (:mod:`vaeloco.shared.cadence_map`), holds every
 row and the map fitted from the ones that walked.
 """
@@ -18,14 +19,27 @@ from typing import Any
 
 from tqdm import tqdm
 
-from vaeloco.evaluate import EvaluationConfig, swing_row
+from vaeloco.evaluate import EvaluationConfig, Run, settled_swing_row
 from vaeloco.services.monitor.core import file_sha256
 from vaeloco.shared.cadence_map import cadence_map_path, fit_points
+from vaeloco.shared.messages import GaitParams
 from vaeloco.shared.model_paths import path_for_results
 
-# Drive swings [s] the map is measured at: between the evaluation's rows, and the gait contract's
-# ends (0.6 and 0.1 s, what the operator accepts); the map extrapolates beyond them.
-DRIVE_SWINGS_S = (0.6, 0.55, 0.45, 0.35, 0.28, 0.225, 0.175, 0.135, 0.11, 0.1)
+# Drive swings [s] the map is measured at: between the evaluation's rows and beyond both its ends
+# (the planner drives at them directly; the operator is asked for the nearest swing it accepts).
+DRIVE_SWINGS_S = (0.8, 0.7, 0.55, 0.45, 0.35, 0.28, 0.225, 0.175, 0.135, 0.11, 0.09, 0.075)
+
+
+def drive_row(model_path: Path, config: EvaluationConfig, drive_swing_s: float) -> dict[str, Any]:
+    """The robot's swing with the drive at ``drive_swing_s`` (one fresh lockstep run)."""
+    run = Run(model_path, config)
+    spec = GaitParams.field_specs()["swing_s"]
+    commanded_s = min(spec.high, max(spec.low, drive_swing_s))
+    run.loop.planner.drive_swing_override_s = drive_swing_s
+    run.loop.request(swing_s=commanded_s)
+    row = settled_swing_row(run, config, commanded_s)
+    return {"drive_swing_s": drive_swing_s, "measured_swing_s": row["measured_swing_s"],
+            "swings": row["swings"], "fell": row["fell"]}
 
 
 def calibrate_cadence(model_path: Path, recipe: str, robot: str = "anymal_b",
@@ -37,9 +51,7 @@ def calibrate_cadence(model_path: Path, recipe: str, robot: str = "anymal_b",
     bar = tqdm(drive_swings_s, desc=f"cadence map ({recipe})", unit="run", disable=not progress)
     for drive_swing_s in bar:
         bar.set_postfix_str(f"drive {drive_swing_s:g} s")
-        row = swing_row(model_path, config, drive_swing_s)
-        rows.append({"drive_swing_s": drive_swing_s, "measured_swing_s": row["measured_swing_s"],
-                     "swings": row["swings"], "fell": row["fell"]})
+        rows.append(drive_row(model_path, config, drive_swing_s))
     cadence = fit_points(rows)  # ValueError when fewer than two points walk in order
     data = cadence.to_json(
         recipe, file_sha256(Path(model_path)), model=path_for_results(Path(model_path)),

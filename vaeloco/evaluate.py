@@ -181,6 +181,11 @@ def walking_range(rows: list[dict[str, Any]]) -> list[float] | None:
 def swing_row(model_path: Path, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
     run = Run(model_path, config)
     run.loop.request(swing_s=swing_s)
+    return settled_swing_row(run, config, swing_s)
+
+
+def settled_swing_row(run: Run, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
+    """A swing row of a run that was just asked for ``swing_s``: settle, measure."""
     run.advance(config.settle_s)
     start = run.t_s
     run.advance(config.measure_s)

@@ -100,6 +100,9 @@ class VaePlanner:
         self.drive = DriveSignal(CONTROL_RATE_HZ, self.latent.drive_calibration())
         self.cadence = (load_cadence_map(config.model_path, config.recipe)
                         if config.cadence_map else None)
+        # Measuring a cadence map (vaeloco.cadence_calibration): drive at this swing [s]
+        # whatever the command, also beyond the gait contract's range. None in operation.
+        self.drive_swing_override_s: float | None = None
         self.phase = (LatentPhase.from_latent(self.latent) if config.recipe == "quadrature"
                       else None)
         self.filter = LatentLowPass(cfg.latent, config.latent_cutoff_hz, CONTROL_RATE_HZ)
@@ -149,7 +152,10 @@ class VaePlanner:
             self._observed_k = state.k
 
     def drive_swing_s(self, swing_s: float) -> float:
-        """The drive's swing [s] for a commanded one: the same, or the cadence map's."""
+        """The drive's swing [s] for a commanded one: the same, or the cadence map's (or the
+        calibration's fixed one)."""
+        if self.drive_swing_override_s is not None:
+            return self.drive_swing_override_s
         return swing_s if self.cadence is None else self.cadence.drive_swing_s(swing_s)
 
     def plan(self, state: RobotState, gait: GaitParams) -> Plan:

@@ -10,7 +10,6 @@ import pytest
 
 from vaeloco.shared.cadence_map import (
     CADENCE_FORMAT,
-    MIN_DRIVE_SWING_S,
     CadenceMap,
     cadence_map_path,
     fit_points,
@@ -29,10 +28,10 @@ def test_the_map_inverts_the_measured_points() -> None:
     assert MEASURED.drive_swing_s(0.5 * (0.26 + 0.43)) == pytest.approx(0.375)
 
 
-def test_beyond_the_measured_points_the_end_ratio_holds_within_limits() -> None:
-    assert MEASURED.drive_swing_s(0.6) == pytest.approx(0.6 * 0.6 / 0.5)
-    assert MEASURED.drive_swing_s(0.1) == pytest.approx(0.1 * 0.1 / 0.124)
-    assert MEASURED.drive_swing_s(0.01) == MIN_DRIVE_SWING_S
+def test_beyond_the_measured_points_the_map_keeps_to_the_drives_it_measured() -> None:
+    assert MEASURED.drive_swing_s(0.6) == pytest.approx(0.6)  # walks 0.5 s: the slowest measured
+    assert MEASURED.drive_swing_s(0.1) == pytest.approx(0.1)
+    assert MEASURED.drive_swing_s(0.01) == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("drive, measured", [

@@ -18,8 +18,10 @@ from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 
-def measured_swing_s(config: VaePlannerConfig, swing_s: float) -> float:
+def measured_swing_s(config: VaePlannerConfig, swing_s: float,
+                     drive_override_s: float | None = None) -> float:
     loop = vae_loop("anymal_b", planner_config=config)
+    loop.planner.drive_swing_override_s = drive_override_s
     loop.request(amplitude=loop.planner.latent.drive_amplitude, swing_s=swing_s)
     contact = []
     for k in range(round(6.0 / TICK_S)):
@@ -48,3 +50,9 @@ def test_without_a_map_the_planner_refuses_to_start(tmp_path) -> None:
     with pytest.raises(ValueError, match="calibrate-cadence"):
         vae_loop("anymal_b", planner_config=VaePlannerConfig(model_path=model, recipe="paper",
                                                              cadence_map=True))
+
+
+def test_the_calibrations_override_drives_whatever_the_command() -> None:
+    """What ``vaeloco calibrate-cadence`` measures with: the drive at a fixed swing."""
+    config = VaePlannerConfig(recipe="quadrature")
+    assert measured_swing_s(config, 0.5, drive_override_s=0.25) == pytest.approx(0.25, rel=0.15)
