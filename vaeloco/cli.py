@@ -22,6 +22,9 @@ credentials_option = click.option(
     envvar="VAELOCO_CREDENTIALS",
     help="Folder made by `vaeloco credentials make` (also $VAELOCO_CREDENTIALS); without it "
          "the session logs in as nobody, which only an open router accepts.")
+judged_recipe_option = click.option(  # the recipe a checkpoint is judged or measured with
+    "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
+    help="Latent recipe of the VAE planner.")
 cadence_map_option = click.option(
     "--cadence-map", is_flag=True,
     help="VAE planner: drive at the swing the checkpoint's measured cadence map gives for the "
@@ -610,8 +613,7 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @click.argument("model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                 required=False)
 @robot_option
-@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
-              show_default=True, help="Latent recipe of the VAE planner.")
+@judged_recipe_option
 @cadence_map_option
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -651,8 +653,7 @@ def _check_cadence_map(model_path: Path, recipe: str, cadence_map: bool) -> None
 @click.argument("model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
                 required=False)
 @robot_option
-@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
-              show_default=True, help="Latent recipe of the VAE planner.")
+@judged_recipe_option
 def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) -> None:
     """Measure a checkpoint's cadence map (lockstep, in-process, about 2 min): the robot's
     swing at each of 12 drive swings, written as cadence_<recipe>.json beside the model."""
@@ -673,8 +674,7 @@ def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) 
 @click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False,
               path_type=Path), default=None, help="VAE checkpoint (default: the shipped one).")
 @robot_option
-@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
-              show_default=True, help="Latent recipe of the VAE planner.")
+@judged_recipe_option
 @click.option("--swing", "swing_s", type=(float, float), default=None,
               help="Candidate swing range, s (default: the model's envelope file, else the "
                    "message contract's range).")
