@@ -89,17 +89,26 @@ def load_cadence_map(model_path: Path, recipe: str) -> CadenceMap:
 
 
 def fit_points(rows: list[dict[str, Any]]) -> CadenceMap:
-    """The map from calibration rows (``drive_swing_s``, ``measured_swing_s``, ``fell``): the
-    rows that walked, keeping the longest run in which the measured swing grows."""
+    """The map from calibration rows (``drive_swing_s``, ``measured_swing_s``, ``fell``): of the
+    rows that walked, the most that can be kept with the measured swing growing with the drive's
+    (a point that breaks the order, e.g. a run that slipped a step, is left out)."""
     usable = sorted((r for r in rows if r["fell"] is None
                      and math.isfinite(r["measured_swing_s"])), key=lambda r: r["drive_swing_s"])
-    best: list[dict[str, Any]] = []
-    run: list[dict[str, Any]] = []
-    for row in usable:
-        if run and row["measured_swing_s"] <= run[-1]["measured_swing_s"]:
-            run = []
-        run.append(row)
-        if len(run) > len(best):
-            best = list(run)
-    return CadenceMap(tuple(r["drive_swing_s"] for r in best),
-                      tuple(r["measured_swing_s"] for r in best))
+    # Longest increasing subsequence of the measured swings (n is a dozen: O(n^2) is fine).
+    best_before: list[int] = []
+    length: list[int] = []
+    for i, row in enumerate(usable):
+        length.append(1)
+        best_before.append(-1)
+        for j in range(i):
+            if usable[j]["measured_swing_s"] < row["measured_swing_s"] and \
+                    length[j] + 1 > length[i]:
+                length[i], best_before[i] = length[j] + 1, j
+    kept: list[dict[str, Any]] = []
+    i = max(range(len(usable)), key=lambda n: length[n]) if usable else -1
+    while i >= 0:
+        kept.append(usable[i])
+        i = best_before[i]
+    kept.reverse()
+    return CadenceMap(tuple(r["drive_swing_s"] for r in kept),
+                      tuple(r["measured_swing_s"] for r in kept))

@@ -50,10 +50,14 @@ def test_fit_keeps_the_rows_that_walked_in_order() -> None:
     rows = [{"drive_swing_s": 0.6, "measured_swing_s": 0.5, "fell": None},
             {"drive_swing_s": 0.45, "measured_swing_s": 0.41, "fell": None},
             {"drive_swing_s": 0.3, "measured_swing_s": 0.31, "fell": None},
-            {"drive_swing_s": 0.15, "measured_swing_s": math.nan, "fell": "base height"},
-            {"drive_swing_s": 0.1, "measured_swing_s": 0.33, "fell": None}]  # lost the gait
-    fitted = fit_points(rows)
-    assert fitted.drive_swings_s == (0.3, 0.45, 0.6)
+            {"drive_swing_s": 0.2, "measured_swing_s": 0.17, "fell": None},
+            {"drive_swing_s": 0.15, "measured_swing_s": 0.18, "fell": None},  # out of order
+            {"drive_swing_s": 0.12, "measured_swing_s": math.nan, "fell": "base height"},
+            {"drive_swing_s": 0.1, "measured_swing_s": 0.13, "fell": None}]
+    fitted = fit_points(rows)  # one of 0.15 / 0.2 s goes: either breaks the order
+    assert len(fitted.drive_swings_s) == 5 and 0.12 not in fitted.drive_swings_s
+    assert set(fitted.drive_swings_s) >= {0.1, 0.3, 0.45, 0.6}
+    assert list(fitted.measured_swings_s) == sorted(fitted.measured_swings_s)
 
 
 def test_a_missing_or_foreign_file_says_what_to_run(tmp_path) -> None:
