@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from vaeloco.shared.model_paths import file_sha256
+
 CADENCE_FORMAT = "vaeloco.cadence/1"
 
 
@@ -81,6 +83,9 @@ def load_cadence_map(model_path: Path, recipe: str) -> CadenceMap:
         raise ValueError(f"{path} unreadable: {exc}") from None
     if data.get("format") != CADENCE_FORMAT or data.get("recipe") != recipe:
         raise ValueError(f"{path} is not a {CADENCE_FORMAT} map for recipe {recipe}")
+    if Path(model_path).exists() and data.get("model_sha256") != file_sha256(Path(model_path)):
+        raise ValueError(f"{path} was measured for another version of {model_path}: run "
+                         f"`vaeloco calibrate-cadence {model_path} --recipe {recipe}` again")
     try:
         return CadenceMap(tuple(float(v) for v in data["drive_swings_s"]),
                           tuple(float(v) for v in data["measured_swings_s"]))

@@ -4,6 +4,7 @@ editable install and the Docker image all load the same files from any working d
 
 from __future__ import annotations
 
+import hashlib
 import os
 from importlib.resources import files
 from pathlib import Path
@@ -28,3 +29,12 @@ def path_for_results(path: str | Path) -> str:
         except ValueError:
             continue
     return str(path)
+
+
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file (what calibrations beside a checkpoint record of it)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -68,6 +68,7 @@ def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(m
     import shutil
 
     from vaeloco.shared.cadence_map import CadenceMap, cadence_map_path
+    from vaeloco.shared.model_paths import file_sha256
 
     monkeypatch.setattr(launcher, "Launcher", FakeLauncher)
     model = tmp_path / "model.pt"
@@ -77,7 +78,8 @@ def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(m
     refused = CliRunner().invoke(main, argv)
     assert refused.exit_code == 2 and "calibrate-cadence" in refused.output
     cadence = CadenceMap((0.1, 0.5), (0.12, 0.45))
-    cadence_map_path(model, "paper").write_text(json.dumps(cadence.to_json("paper", "0" * 64)))
+    cadence_map_path(model, "paper").write_text(
+        json.dumps(cadence.to_json("paper", file_sha256(model))))
     result = CliRunner().invoke(main, argv)
     assert result.exit_code == 0, result.output
     assert "recipe paper + cadence map" in result.output

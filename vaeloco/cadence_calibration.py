@@ -20,10 +20,9 @@ from typing import Any
 from tqdm import tqdm
 
 from vaeloco.evaluate import EvaluationConfig, Run, settled_swing_row
-from vaeloco.services.monitor.core import file_sha256
 from vaeloco.shared.cadence_map import cadence_map_path, fit_points
 from vaeloco.shared.messages import GaitParams
-from vaeloco.shared.model_paths import path_for_results
+from vaeloco.shared.model_paths import file_sha256, path_for_results
 
 # Drive swings [s] the map is measured at: between the evaluation's rows and beyond both its ends
 # (the planner drives at them directly; the operator is asked for the nearest swing it accepts).

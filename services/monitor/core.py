@@ -59,7 +59,6 @@ the nearest moving mode (and for MOVING_HOLD_S after it), in place the nearest i
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -72,7 +71,10 @@ import numpy as np
 
 from vaeloco.shared.features import FeatureBuffer
 from vaeloco.shared.messages import DisturbanceEvent, Elbo, GaitOverride, GaitParams, RobotState
-from vaeloco.shared.model_paths import DEFAULT_MODEL  # the planner's VAE (§III-C)
+from vaeloco.shared.model_paths import (
+    DEFAULT_MODEL,  # the planner's VAE (§III-C)
+    file_sha256,
+)
 from vaeloco.shared.robots import ROBOT_SPECS
 from vaeloco.shared.vae_model import VaeModel, load_model
 
@@ -120,14 +122,6 @@ class MonitorConfig:
 def calibration_path(model_path: Path) -> Path:
     """Where the threshold of a checkpoint lives: ``monitor.json`` beside it."""
     return Path(model_path).parent / CALIBRATION_NAME
-
-
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def load_calibration(model_path: Path) -> dict[str, Any] | None:

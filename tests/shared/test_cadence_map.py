@@ -74,3 +74,16 @@ def test_a_missing_or_foreign_file_says_what_to_run(tmp_path) -> None:
     path.write_text(json.dumps(MEASURED.to_json("paper", "0" * 64)))
     assert load_cadence_map(model, "paper") == MEASURED
     assert json.loads(path.read_text())["format"] == CADENCE_FORMAT
+
+
+def test_a_map_of_another_version_of_the_model_is_refused(tmp_path) -> None:
+    from vaeloco.shared.model_paths import file_sha256
+
+    model = tmp_path / "model.pt"
+    model.write_bytes(b"weights, version 1")
+    path = cadence_map_path(model, "paper")
+    path.write_text(json.dumps(MEASURED.to_json("paper", file_sha256(model))))
+    assert load_cadence_map(model, "paper") == MEASURED
+    model.write_bytes(b"weights, version 2")
+    with pytest.raises(ValueError, match="another version"):
+        load_cadence_map(model, "paper")

@@ -15,7 +15,7 @@ from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.cadence_map import CadenceMap, cadence_map_path
 from vaeloco.shared.clock import TICK_S
-from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.model_paths import DEFAULT_MODEL, file_sha256
 
 
 def measured_swing_s(config: VaePlannerConfig, swing_s: float,
@@ -37,7 +37,7 @@ def test_the_planner_drives_at_the_maps_swing(tmp_path) -> None:
     shutil.copy(DEFAULT_MODEL, model)
     halving = CadenceMap(drive_swings_s=(0.1, 0.3), measured_swings_s=(0.2, 0.6))
     cadence_map_path(model, "quadrature").write_text(
-        json.dumps(halving.to_json("quadrature", "0" * 64)))
+        json.dumps(halving.to_json("quadrature", file_sha256(model))))
     mapped = VaePlannerConfig(model_path=model, recipe="quadrature", cadence_map=True)
     assert measured_swing_s(mapped, 0.5) == pytest.approx(0.25, rel=0.15)
     plain = VaePlannerConfig(model_path=model, recipe="quadrature")
