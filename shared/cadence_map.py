@@ -38,8 +38,8 @@ def cadence_map_path(model_path: Path, recipe: str) -> Path:
 
 @dataclass(frozen=True)
 class CadenceMap:
-    """Measured pairs (drive swing [s], the robot's swing [s]); the measured swing must grow
-    with the drive's (a map that folds back cannot be inverted)."""
+    """Measured pairs (drive swing [s], the robot's swing [s]), kept in order of the drive; the
+    measured swing must grow with the drive's (a map that folds back cannot be inverted)."""
 
     drive_swings_s: tuple[float, ...]
     measured_swings_s: tuple[float, ...]
@@ -56,13 +56,13 @@ class CadenceMap:
         if np.any(np.diff(drive[order]) <= 0.0) or np.any(np.diff(measured[order]) <= 0.0):
             pairs = sorted(zip(drive.tolist(), measured.tolist(), strict=True))
             raise ValueError(f"the measured swing must grow with the drive swing (pairs {pairs})")
+        object.__setattr__(self, "drive_swings_s", tuple(drive[order].tolist()))
+        object.__setattr__(self, "measured_swings_s", tuple(measured[order].tolist()))
 
     def drive_swing_s(self, swing_s: float) -> float:
         """The drive swing [s] that walks at ``swing_s``: linear between the measured points,
         the nearest end's drive beyond them (never a drive swing that was not measured)."""
-        drive = np.sort(np.asarray(self.drive_swings_s, dtype=float))
-        measured = np.sort(np.asarray(self.measured_swings_s, dtype=float))
-        return float(np.interp(swing_s, measured, drive))  # np.interp holds the ends
+        return float(np.interp(swing_s, self.measured_swings_s, self.drive_swings_s))  # ends held
 
     def to_json(self, recipe: str, model_sha256: str, **extra: Any) -> dict[str, Any]:
         return {"format": CADENCE_FORMAT, "recipe": recipe, "model_sha256": model_sha256,

@@ -655,7 +655,7 @@ def _check_cadence_map(model_path: Path, recipe: str, cadence_map: bool) -> None
 @robot_option
 @judged_recipe_option
 def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) -> None:
-    """Measure a checkpoint's cadence map (lockstep, in-process, about 2 min): the robot's
+    """Measure a checkpoint's cadence map (lockstep, in-process, 2-3 min): the robot's
     swing at each of 12 drive swings, written as cadence_<recipe>.json beside the model."""
     from vaeloco.cadence_calibration import calibrate_cadence, table
     from vaeloco.shared.cadence_map import cadence_map_path

@@ -251,33 +251,34 @@ def _worker(job: EpisodeJob, progress: Any) -> dict[str, Any]:
     return summary
 
 
+def _within_gait_contract(field: str, what: str, values_s: tuple[float, ...]) -> None:
+    """Each of ``values_s`` [s] within the gait contract's range of ``field`` (ValueError)."""
+    spec = GaitParams.field_specs()[field]
+    for value_s in values_s:
+        if not spec.low <= value_s <= spec.high:
+            raise ValueError(f"{what} {value_s} s outside the gait contract's "
+                             f"[{spec.low}, {spec.high}] s")
+
+
 def check_swings(swings_s: tuple[float, ...]) -> tuple[float, ...]:
     """The dataset's swing durations [s], each within the gait contract's range (ValueError)."""
-    spec = GaitParams.field_specs()["swing_s"]
     swings_s = tuple(float(v) for v in swings_s)
     if not swings_s:
         raise ValueError("give at least one swing duration")
-    for swing_s in swings_s:
-        if not spec.low <= swing_s <= spec.high:
-            raise ValueError(f"swing {swing_s} s outside the gait contract's "
-                             f"[{spec.low}, {spec.high}] s")
+    _within_gait_contract("swing_s", "swing", swings_s)
     return swings_s
 
 
 def check_stances(stances_s: tuple[float, ...], swings_s: tuple[float, ...]) -> tuple[float, ...]:
     """The full support [s] of each of ``swings_s`` (one value: the same for all), each within
     the gait contract's range (ValueError)."""
-    spec = GaitParams.field_specs()["stance_s"]
     stances_s = tuple(float(v) for v in stances_s)
     if len(stances_s) == 1:
         stances_s = stances_s * len(swings_s)
     if len(stances_s) != len(swings_s):
         raise ValueError(f"give one full support for all swings or one per swing "
                          f"({len(swings_s)}), got {len(stances_s)}")
-    for stance_s in stances_s:
-        if not spec.low <= stance_s <= spec.high:
-            raise ValueError(f"full support {stance_s} s outside the gait contract's "
-                             f"[{spec.low}, {spec.high}] s")
+    _within_gait_contract("stance_s", "full support", stances_s)
     return stances_s
 
 

@@ -87,3 +87,10 @@ def test_a_map_of_another_version_of_the_model_is_refused(tmp_path) -> None:
     model.write_bytes(b"weights, version 2")
     with pytest.raises(ValueError, match="another version"):
         load_cadence_map(model, "paper")
+
+
+def test_pairs_given_in_any_order_make_the_same_map() -> None:
+    shuffled = CadenceMap(drive_swings_s=(0.5, 0.1, 0.6, 0.25, 0.125),
+                          measured_swings_s=(0.43, 0.124, 0.50, 0.26, 0.165))
+    assert shuffled == MEASURED
+    assert shuffled.drive_swing_s(0.3) == MEASURED.drive_swing_s(0.3)
