@@ -12,6 +12,8 @@ lowest base height, so a fall shows.
 In the same run: the CPU of every process (router and services, from /proc, over the robot
 seconds between the first state and the last few), and the machine's bare-sleep floor
 (:mod:`bench.sleep_floor`, a process that only sleeps to each 400 Hz deadline, beside the stack).
+Latencies and the base height come from the recorder's MCAP afterwards (each message's send time
+is recorded): the bench subscribes only to the 1 Hz heartbeats, so it adds no load of its own.
 """
 
 from __future__ import annotations
@@ -22,21 +24,19 @@ import os
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-import msgpack
 import numpy as np
 import zenoh
 
 from bench.common import percentiles_ms, save
 from tests.helpers import loopback_system, wait_alive
+from vaeloco import log
 from vaeloco.shared.clock import CONTROL_RATE_HZ, ticks_in
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Stats, decode
-from vaeloco.shared.runtime import send_time_ns
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
@@ -60,11 +60,39 @@ class CpuMeter:
     def start(self) -> None:
         self._start = self.snapshot()
 
+    def start_once(self) -> None:
+        if self._start is None:
+            self.start()
+
     def stop(self) -> None:
         if self._start is None or self.cores:
             return
         (t0, c0), (t1, c1) = self._start, self.snapshot()
         self.cores = {name: (c1[name] - c0[name]) / (t1 - t0) for name in c0}
+
+
+def first_publish_ns(channel: log.Channel) -> dict[int, int]:
+    """Tick → the send time of the first message for it on a recorded channel."""
+    ticks = np.asarray(channel["k"], dtype=np.int64)
+    out: dict[int, int] = {}
+    for k, t in zip(ticks.tolist(), channel.publish_time_ns.tolist(), strict=True):
+        out.setdefault(k, t)
+    return out
+
+
+def from_log(path: Path) -> dict:
+    """Latencies, commands and the lowest base height of a run, from the recorder's MCAP (the
+    bench itself subscribes to nothing at 400 Hz: the system measured is the system)."""
+    run = log.load(path)
+    states = first_publish_ns(run["sim/state"])
+    commands = first_publish_ns(run["wbc/command"])
+    plans = first_publish_ns(run["planner/plan"]) if "planner/plan" in run else {}
+    heights = np.asarray(run["sim/state"]["base_pos_world"], dtype=float)[:, 2]
+    return {"commands": len(commands), "plans": len(plans),
+            "state_to_command": [(commands[k] - t) * 1e-9 for k, t in states.items()
+                                 if k in commands],
+            "state_to_plan": [(plans[k] - t) * 1e-9 for k, t in states.items() if k in plans],
+            "min_base_height_m": float(heights.min()) if heights.size else None}
 
 
 def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
@@ -74,79 +102,62 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
     keys = Keys(robot)
     meter = CpuMeter()
     ticks = ticks_in(seconds)
-    heights: list[float] = []
-    sent: dict[str, dict[int, int]] = {"state": {}, "plan": {}, "command": {}}
     stats: list[Stats] = []
-    lock = threading.Lock()
-
-    def stamp(name: str):
-        def on_sample(sample: zenoh.Sample) -> None:
-            # Only the tick: a full validating decode here would load the machine under test.
-            obj = msgpack.unpackb(sample.payload.to_bytes())
-            k = obj["k"]
-            if name == "state" and k == 0:
-                meter.start()
-            elif name == "state" and k >= ticks - 20:  # before the sim stops and exits
-                meter.stop()
-            with lock:
-                sent[name][k] = send_time_ns(sample)
-                if name == "state" and k % 40 == 0:  # 10 Hz: the base height's raw float64
-                    heights.append(float(np.frombuffer(obj["base_pos_world"]["data"])[2]))
-        return on_sample
-
     own: dict[str, Stats] = {}  # each service's newest heartbeat: its own loop timer
 
     def on_stats(sample: zenoh.Sample) -> None:
         heartbeat = decode(sample.payload.to_bytes(), Stats)
         if heartbeat.service == "sim":
             stats.append(heartbeat)
+            # The CPU window: from the first heartbeat with states sent to 1.5 s before the end
+            # (the sim counts the states it sent; it stops and exits after the last).
+            if heartbeat.msgs_out > 0:
+                meter.start_once()
+            if heartbeat.msgs_out >= ticks - 600:
+                meter.stop()
         if not meter.cores:  # while the robot runs: a timer after the sim stopped is empty
             own[heartbeat.service] = heartbeat
 
-    with loopback_system() as procs, tempfile.TemporaryDirectory() as runs:
-        session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
-        subs = [session.declare_subscriber(keys.state, stamp("state")),
-                session.declare_subscriber(keys.plan, stamp("plan")),
-                session.declare_subscriber(keys.command, stamp("command")),
-                session.declare_subscriber(keys.all_stats, on_stats)]
-        services = [("recorder", ["--out", str(Path(runs))]),
-                    ("operator", ["--planner-mode", planner_mode]), ("wbc", []),
-                    ("planner", ["--planner-mode", planner_mode])]
-        if planner_mode == "vae":
-            services.append(("monitor", ["--no-respond"]))
-        meter.pids["router"] = procs.procs[0].pid
-        for service, args in services:
-            meter.pids[service] = procs.start("run", service, "--robot", robot, *args).pid
-            wait_alive(session, keys.alive(service))
-        if walk:
-            from vaeloco.launcher import scenario_amplitude
+    with tempfile.TemporaryDirectory() as runs:
+        with loopback_system() as procs:
+            session = zenoh.open(ZenohSettings(connect=(procs.endpoint,)).to_config())
+            stats_sub = session.declare_subscriber(keys.all_stats, on_stats)
+            services = [("recorder", ["--out", str(Path(runs))]),
+                        ("operator", ["--planner-mode", planner_mode]), ("wbc", []),
+                        ("planner", ["--planner-mode", planner_mode])]
+            if planner_mode == "vae":
+                services.append(("monitor", ["--no-respond"]))
+            meter.pids["router"] = procs.procs[0].pid
+            for service, args in services:
+                meter.pids[service] = procs.start("run", service, "--robot", robot, *args).pid
+                wait_alive(session, keys.alive(service))
+            if walk:
+                from vaeloco.launcher import scenario_amplitude
 
-            amplitude = scenario_amplitude() if planner_mode == "vae" else 1.0
-            session.put(keys.gait_set, json.dumps({"swing_s": swing_s, "stance_s": 0.075,
-                                                   "amplitude": amplitude, "vx": 0.3}))
-            time.sleep(0.5)
-        floor = subprocess.Popen([sys.executable, "-m", "bench.sleep_floor", "--seconds",
-                                  f"{seconds:g}"], stdout=subprocess.PIPE, text=True)
-        sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
-        meter.pids["sim"] = sim.pid
-        if while_running is not None:
-            while_running(dict(meter.pids))
-        sim.wait(timeout=seconds + 60)
-        floor_result = json.loads(floor.communicate(timeout=60)[0])
-        time.sleep(1.2)  # the sim's last heartbeat
-        for sub in subs:
-            sub.undeclare()
-        session.close()
-    state_to_command = [(sent["command"][k] - t) * 1e-9 for k, t in sent["state"].items()
-                        if k in sent["command"]]
-    state_to_plan = [(sent["plan"][k] - t) * 1e-9 for k, t in sent["state"].items()
-                     if k in sent["plan"]]
+                amplitude = scenario_amplitude() if planner_mode == "vae" else 1.0
+                session.put(keys.gait_set, json.dumps({"swing_s": swing_s, "stance_s": 0.075,
+                                                       "amplitude": amplitude, "vx": 0.3}))
+                time.sleep(0.5)
+            floor = subprocess.Popen([sys.executable, "-m", "bench.sleep_floor", "--seconds",
+                                      f"{seconds:g}"], stdout=subprocess.PIPE, text=True)
+            sim = procs.start("run", "sim", "--robot", robot, "--duration", f"{seconds:g}")
+            meter.pids["sim"] = sim.pid
+            if while_running is not None:
+                while_running(dict(meter.pids))
+            sim.wait(timeout=seconds + 60)
+            meter.stop()
+            floor_result = json.loads(floor.communicate(timeout=60)[0])
+            time.sleep(1.2)  # the sim's last heartbeat
+            stats_sub.undeclare()
+            session.close()
+        recorded = from_log(next(Path(runs).glob("*.mcap")))
     misses = stats[-1].deadline_misses if stats else -1
     return {"ticks": ticks, "deadline_misses": misses, "miss_percent": 100.0 * misses / ticks,
-            "commands": len(sent["command"]), "state_to_command": percentiles_ms(state_to_command),
-            "state_to_plan": percentiles_ms(state_to_plan),
+            "commands": recorded["commands"], "plans": recorded["plans"],
+            "state_to_command": percentiles_ms(recorded["state_to_command"]),
+            "state_to_plan": percentiles_ms(recorded["state_to_plan"]),
             "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
-            "min_base_height_m": min(heights) if heights else None,
+            "min_base_height_m": recorded["min_base_height_m"],
             "cpu_cores": meter.cores, "cpu_cores_total": sum(meter.cores.values()),
             # per tick: the process's CPU beside its own timer (the core's work, last heartbeat)
             "cpu_ms_per_tick": {name: 1e3 * cores / CONTROL_RATE_HZ
@@ -167,7 +178,8 @@ def main() -> None:
     r = measure(args.robot, args.seconds, args.planner_mode, args.walk, args.swing)
     s2c, s2p = r["state_to_command"], r["state_to_plan"]
     print(f"{args.robot}, planner {args.planner_mode}, {args.seconds:g} s real time: deadline "
-          f"misses {r['deadline_misses']} / {r['ticks']} ({r['miss_percent']:.2f} %)")
+          f"misses {r['deadline_misses']} / {r['ticks']} ({r['miss_percent']:.2f} %); "
+          f"{r['plans']} ticks planned, {r['commands']} commanded")
     print(f"state → command p50 {s2c['p50_ms']:.3f} ms, p99 {s2c['p99_ms']:.3f} ms, "
           f"max {s2c['max_ms']:.1f} ms; state → plan p50 {s2p['p50_ms']:.3f} ms, "
           f"p99 {s2p['p99_ms']:.3f} ms; lowest base height {r['min_base_height_m']:.3f} m")

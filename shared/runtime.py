@@ -7,11 +7,13 @@ It owns the session and gives each service the same behaviour: a liveliness toke
 control loop runs SCHED_FIFO where allowed, the recorder in the background), and a clean shutdown
 on SIGINT and SIGTERM.
 
-All of a service's subscription handlers run on one dispatch thread, one at a time, in the order
-their messages arrived from the network (zenoh-python's default would give each subscription a
-Python thread of its own, and a message on one key could overtake an earlier one on another: a
-gait request the state sent after it, a push the scenario's lockstep tick). The network thread
-only queues the payload; handlers must be quick and never wait for another message.
+All of a service's subscription handlers run one at a time, in the order their messages arrived
+from the network: the session has one network thread (:data:`~shared.zenoh_settings.LEAN_RUNTIME`;
+zenoh's default pools would let a message on one key overtake an earlier one on another: a gait
+request the state sent after it, a push the scenario's lockstep tick), and the handlers run on it,
+under one lock. No hand-over to a Python thread of our own: at 400 Hz each hand-over is a thread
+woken from sleep, ≈ 40 µs of CPU here (``python -m bench.message_cost``). Handlers must be quick
+and never wait for another message (that message would come on the thread the handler holds).
 
 Subscriptions decode and validate with :mod:`shared.messages`; a payload that fails is counted,
 logged and explained on the error key, and the handler never sees it. A handler may itself raise
@@ -26,7 +28,6 @@ import collections
 import gc
 import logging
 import os
-import queue
 import signal
 import struct
 import threading
@@ -41,7 +42,7 @@ import zenoh
 from vaeloco.shared.blas import set_blas_threads
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, M, Message, MessageError, Stats, decode, encode
-from vaeloco.shared.zenoh_settings import ZenohSettings
+from vaeloco.shared.zenoh_settings import LEAN_RUNTIME, ZENOH_RUNTIME_ENV, ZenohSettings
 
 log = logging.getLogger("vaeloco")
 
@@ -92,7 +93,10 @@ REALTIME_PRIORITY = 50  # SCHED_FIFO priority of a control-loop service without 
 # so the planner is off it in real time): the sim (the clock) preempts the WBC, the WBC the
 # planner, and all three preempt every normal process. The recorder's spool (≈ 10 µs a message)
 # runs below them and above everything else, so a busy machine cannot make a SIGKILL lose more
-# than its flush period; its log form is a normal background process.
+# than its flush period; its log form is a normal background process. Tried: the planner in the
+# normal class at nice -20 (no real-time throttling possible with less real-time load), but it
+# then planned only 67-69 % of the ticks, state -> plan p99 20-64 ms (BENCHMARKS.md, "The lean
+# loop").
 REALTIME_PRIORITIES = {"sim": 60, "wbc": 55, "planner": 50, "recorder": 20}
 BACKGROUND_NICE = 10  # background work (the log form, the live view) yields the CPU to the loop
 
@@ -147,14 +151,14 @@ class ServiceRuntime:
         if install_signal_handlers:
             signal.signal(signal.SIGINT, self._on_signal)
             signal.signal(signal.SIGTERM, self._on_signal)
+        # Zenoh's thread pools are made when the first session opens: one network thread from
+        # here on (the handlers' order, above), unless the environment chose another layout.
+        if not os.environ.get(ZENOH_RUNTIME_ENV):
+            os.environ[ZENOH_RUNTIME_ENV] = LEAN_RUNTIME
         self.session = zenoh.open(self.settings.to_config())
         self._declared: list[Any] = []
-        # (handler, payload, key) in arrival order; None stops the dispatch thread
-        self._inbox: queue.SimpleQueue[tuple[Callable[[bytes, str], None], bytes, str] | None]
-        self._inbox = queue.SimpleQueue()
-        self._dispatch_thread = threading.Thread(target=self._dispatch_loop, name="dispatch",
-                                                 daemon=True)
-        self._dispatch_thread.start()
+        # One handler at a time (re-entrant: a handler's own put may deliver to this session)
+        self._handler_lock = threading.RLock()
         self._error_pub = self.publisher(self.keys.error(service), express=False, count=False)
         self._stats_pub = self.publisher(self.keys.stats(service), express=False, count=False)
         self._token: zenoh.LivelinessToken | None = None
@@ -193,11 +197,12 @@ class ServiceRuntime:
 
     def subscribe(self, key: str, cls: type[Message] | None,
                   handler: Callable[[Any, str], None]) -> Callable[[bytes, str], None]:
-        """Call ``handler(message, key)`` for every valid message on ``key``, on the dispatch
-        thread, in arrival order with the service's other subscriptions (module docstring).
+        """Call ``handler(message, key)`` for every valid message on ``key``, on the network
+        thread, one at a time and in arrival order with the service's other subscriptions
+        (module docstring).
 
         With ``cls=None`` the handler gets the raw payload bytes instead and validates itself.
-        Returns what the dispatch thread calls with a payload (decode, validate, handle).
+        Returns what is called with a payload (decode, validate, handle).
         """
 
         def handle(payload: bytes, key_str: str) -> None:
@@ -210,8 +215,9 @@ class ServiceRuntime:
                 log.exception("%s: handler for %s failed", self.service, key_str)
                 self.report_error(key_str, f"internal error: {traceback.format_exc()}")
 
-        def on_sample(sample: zenoh.Sample) -> None:  # on the network thread: queue, no more
-            self._inbox.put((handle, sample.payload.to_bytes(), str(sample.key_expr)))
+        def on_sample(sample: zenoh.Sample) -> None:  # on the network thread
+            with self._handler_lock:
+                handle(sample.payload.to_bytes(), str(sample.key_expr))
 
         self._declared.append(self.session.declare_subscriber(
             key, zenoh.handlers.Callback(on_sample, indirect=False)))
@@ -221,17 +227,13 @@ class ServiceRuntime:
                timeout_s: float = 1.0) -> None:
         """:meth:`subscribe` to a latched value (the operator's gait): the handler first gets
         its current value from the queryable on ``key``, if one answers within ``timeout_s``
-        (through the dispatch thread, so in order with the updates), then every update."""
+        (one at a time with the other handlers), then every update."""
         handle = self.subscribe(key, cls, handler)
         for reply in self.session.get(key, timeout=timeout_s):
             if reply.ok is not None:
-                self._inbox.put((handle, reply.ok.payload.to_bytes(), key))
+                with self._handler_lock:
+                    handle(reply.ok.payload.to_bytes(), key)
                 break
-
-    def _dispatch_loop(self) -> None:
-        while (item := self._inbox.get()) is not None:
-            handle, payload, key_str = item
-            handle(payload, key_str)
 
     def query(self, key: str, cls: type[M], timeout_s: float = 1.0) -> M | None:
         """The first valid reply of a queryable (a latched value, e.g. the operator's gait), or
@@ -288,9 +290,6 @@ class ServiceRuntime:
                 entity.undeclare()
         except zenoh.ZError:
             pass
-        self._inbox.put(None)
-        if threading.current_thread() is not self._dispatch_thread:
-            self._dispatch_thread.join(timeout=2.0)
         self.session.close()
         log.info("%s down", self.service)
 

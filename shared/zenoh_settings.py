@@ -27,6 +27,13 @@ ENV_LISTEN = "VAELOCO_ZENOH_LISTEN"
 ENV_CREDENTIALS = "VAELOCO_CREDENTIALS"
 ENV_USER = "VAELOCO_ZENOH_USER"
 MODES = ("peer", "client", "router")
+ZENOH_RUNTIME_ENV = "ZENOH_RUNTIME"  # zenoh's own variable for its thread pools
+# Ours: one network thread, one transmit thread and one for the rest, instead of zenoh's pools
+# of several each. At 400 Hz every message otherwise wakes a pool's parked threads in turn
+# (`python -m bench.message_cost`: a wake-up costs ≈ 40 µs of CPU on a 2-core VM), and with
+# one network thread every subscription's samples arrive in one order, on one thread.
+LEAN_RUNTIME = ("(app: (worker_threads: 1), rx: (worker_threads: 1), tx: (worker_threads: 1), "
+                "net: (handover: app), acc: (handover: app))")
 
 
 def _split(value: str | None) -> tuple[str, ...]:
