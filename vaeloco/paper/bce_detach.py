@@ -78,7 +78,11 @@ def gait_dims(model: VaeModel, mu: np.ndarray) -> tuple[int, int]:
     return int(drive), int(trot)
 
 
-def train_quick_pair(out: Path, steps: int = 300, seed: int = 0) -> dict[str, Path]:
+QUICK_STEPS = 1500  # the CI budget: at 300 the crisper boundary went either way with the seed;
+# at 1500 the attached one was the crisper for 7 of 8 seeds (REPRODUCTION.md)
+
+
+def train_quick_pair(out: Path, steps: int = QUICK_STEPS, seed: int = 0) -> dict[str, Path]:
     """A 30 s expert dataset made now and both models (latent 6, width 32) trained on it
     for ``steps``: the whole experiment on a CI budget."""
     from vaeloco.paper.walks import quick_dataset

@@ -210,7 +210,7 @@ def transfer_command(seconds: float, quick: bool, out_dir: Path) -> None:
 @click.option("--steps", type=click.IntRange(1), default=None,
               help="The twin's training steps (default: the attached model's).")
 @click.option("--quick", is_flag=True,
-              help="A 30 s dataset made now, both models trained 300 steps (CI).")
+              help="A 30 s dataset made now, both models trained 1500 steps (CI).")
 @out_option("paper/bce_detach")
 def bce_command(attached_path: Path, detached_path: Path | None, data: Path | None,
                 steps: int | None, quick: bool, out_dir: Path) -> None:
