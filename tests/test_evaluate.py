@@ -132,6 +132,11 @@ def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
     for row in result["swings"]:
         assert row["fell"] is None and row["swings"] >= 4, row
         assert abs(row["measured_swing_s"] / row["swing_s"] - 1.0) < 0.15, row
+        # Where the trot lag's drift comes from: the encoder's drive dim follows the robot's
+        # measured swings (both 17-63° behind the written drive here, within 12° of each other)
+        assert abs(math.remainder(row["encoder_drive_lag_deg"]
+                                  - row["robot_swing_lag_deg"], 360.0)) < 15.0, row
+        assert row["robot_swing_lag_deg"] < 0.0, row  # the robot behind the drive, not ahead
     fastest = result["stance_0_fastest"]
     assert fastest["fell"] is None and fastest["swing_s"] == 0.125
     assert fastest["full_support_median_s"] <= 0.025, fastest

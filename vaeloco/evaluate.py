@@ -17,7 +17,9 @@ Rows:
 - twist tracking: vx 0.3 m/s and wz 0.4 rad/s at swing 0.25 s (mean over the steady part);
 - per swing row: the encoder's trot dim against the drive phase phi, z_trot ~ a sin(phi + lag)
   (the paper's "90 degrees out of phase", §III-A), with the lag at the dataset's cadence the
-  reference.
+  reference; and where that lag comes from: the encoder's own drive dim against phi (the robot
+  as the encoder sees it), the robot's measured swings (+1 pair A, -1 pair B) against phi, and
+  the trot dim against the encoder's drive dim (the encoder's own quadrature).
 
 Writes ``evaluation.json``, ``evaluation.md`` and ``evaluation.png`` to the output folder.
 """
@@ -39,6 +41,7 @@ from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
+from vaeloco.shared.vae_latent import swing_sign
 from vaeloco.shared.vae_model import LatentInfo, load_model
 
 DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the dataset (§IV-A)
@@ -77,6 +80,7 @@ class Trace:
     twist: list[np.ndarray] = field(default_factory=list)
     phase: list[float] = field(default_factory=list)
     trot_encoded: list[float] = field(default_factory=list)
+    drive_encoded: list[float] = field(default_factory=list)  # sign (z[d] - offset), encoder's
     swing_s: list[float] = field(default_factory=list)  # the effective gait's swing, per tick
     planned_contact: list[np.ndarray] = field(default_factory=list)  # the plan's first row
 
@@ -87,6 +91,7 @@ class Trace:
                 "height": np.asarray(self.height)[keep], "twist": np.asarray(self.twist)[keep],
                 "phase": np.asarray(self.phase)[keep],
                 "trot_encoded": np.asarray(self.trot_encoded)[keep],
+                "drive_encoded": np.asarray(self.drive_encoded)[keep],
                 "swing_s": np.asarray(self.swing_s)[keep],
                 "planned_contact": np.asarray(self.planned_contact)[keep]}
 
@@ -129,6 +134,9 @@ class Run:
             encoded = planner.last_z_encoded
             self.trace.trot_encoded.append(
                 math.nan if encoded is None or trot_dim is None else float(encoded[trot_dim]))
+            self.trace.drive_encoded.append(
+                math.nan if encoded is None else self.latent.drive_sign
+                * (float(encoded[self.latent.drive_dim]) - self.latent.drive_offset))
             self.fell = tick.fell
         return self.fell is None
 
@@ -193,11 +201,15 @@ def settled_swing_row(run: Run, config: EvaluationConfig, swing_s: float) -> dic
     median, count = swing_median_s(data["contact"])
     error = median / swing_s - 1.0 if math.isfinite(median) else math.nan
     phase = trot_phase_lag(data["phase"], data["trot_encoded"])
+    drive_lag = trot_phase_lag(data["phase"], data["drive_encoded"])["lag_deg"]
+    robot_lag = trot_phase_lag(data["phase"], swing_sign(data["contact"]))["lag_deg"]
     walks = run.fell is None and count >= 4 and abs(error) <= config.walk_tolerance
     return {"swing_s": swing_s, "fell": run.fell, "swings": count, "measured_swing_s": median,
             "error": error, "walks": bool(walks), "min_height_m": float(data["height"].min()),
             "trot_lag_deg": phase["lag_deg"], "trot_amplitude": phase["amplitude"],
-            "trot_fit_r2": phase["r2"]}
+            "trot_fit_r2": phase["r2"], "encoder_drive_lag_deg": drive_lag,
+            "robot_swing_lag_deg": robot_lag,
+            "trot_to_encoder_drive_deg": math.remainder(phase["lag_deg"] - drive_lag, 360.0)}
 
 
 def stance_zero_row(model_path: Path, config: EvaluationConfig,
@@ -343,12 +355,16 @@ def markdown(result: dict[str, Any]) -> str:
              f"{result['walks_at_s']} s. Trot dim lag to the drive at the dataset's "
              f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°.", "",
              "| swing cmd [s] | fell | swings | measured [s] | error | walks | encoder trot lag "
-             "[°] | trot amplitude | fit R² |", "|---|---|---|---|---|---|---|---|---|"]
+             "[°] | trot amplitude | fit R² | encoder drive lag [°] | robot's swings lag [°] | "
+             "trot to encoder drive [°] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["swings"]:
         lines.append(f"| {r['swing_s']:g} | {r['fell'] or 'no'} | {r['swings']} | "
                      f"{_fmt(r['measured_swing_s'])} | {_fmt(100 * r['error'], 1)} % | "
                      f"{_fmt(r['walks'])} | {_fmt(r['trot_lag_deg'], 1)} | "
-                     f"{_fmt(r['trot_amplitude'])} | {_fmt(r['trot_fit_r2'], 2)} |")
+                     f"{_fmt(r['trot_amplitude'])} | {_fmt(r['trot_fit_r2'], 2)} | "
+                     f"{_fmt(r.get('encoder_drive_lag_deg'), 1)} | "
+                     f"{_fmt(r.get('robot_swing_lag_deg'), 1)} | "
+                     f"{_fmt(r.get('trot_to_encoder_drive_deg'), 1)} |")
     st, mid = result["stand_and_resume"], result["mid_swing_change"]
     vx, wz = result["vx"], result["wz"]
     lines.append("")
