@@ -30,6 +30,11 @@ cadence_map_option = click.option(
     help="VAE planner: drive at the swing the checkpoint's measured cadence map gives for the "
          "commanded one (ours; `vaeloco calibrate-cadence` makes the map).")
 
+joint_lead_option = click.option(
+    "--joint-lead-s", type=click.FloatRange(0.0, 0.045), default=0.0, show_default=True,
+    help="VAE planner: track the decoded joint angles this far ahead (ours; 0.03 puts the "
+         "encoder's trot back in quadrature with the drive, BENCHMARKS.md).")
+
 
 @click.group()
 @click.option("--log-level", default="INFO", show_default=True,
@@ -64,6 +69,7 @@ def main(log_level: str) -> None:
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
 @cadence_map_option
+@joint_lead_option
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 @click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
               flag_value=8765, default=None,
@@ -80,7 +86,8 @@ def main(log_level: str) -> None:
                    "(default: the sim's 20 s).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       recipe: str, cadence_map: bool, verbose: bool, foxglove_port: int | None,
+       recipe: str, cadence_map: bool, joint_lead_s: float, verbose: bool,
+       foxglove_port: int | None,
        credentials: Path | None, no_access_control: bool, drive_hold_s: float | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
@@ -105,7 +112,8 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
                scenario=None if scenario == "none" else scenario, model_path=model_path,
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
                foxglove_port=foxglove_port, access_control=not no_access_control,
-               credentials=credentials, drive_hold_s=drive_hold_s, cadence_map=cadence_map)
+               credentials=credentials, drive_hold_s=drive_hold_s, cadence_map=cadence_map,
+               joint_lead_s=joint_lead_s)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -245,6 +253,7 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
 @model_option
 @recipe_option
 @cadence_map_option
+@joint_lead_option
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="stand: lateral sway amplitude, m.")
 @click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
@@ -255,7 +264,8 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
               help="stand: stand on three legs, lifting this foot 10 cm.")
 def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
                 credentials: Path | None, planner_mode: str, model_path: Path | None,
-                recipe: str, cadence_map: bool, sway_lateral: float, sway_yaw: float,
+                recipe: str, cadence_map: bool, joint_lead_s: float, sway_lateral: float,
+                sway_yaw: float,
                 sway_hz: float, lift_leg: str | None) -> None:
     """The plan source (stand, expert or VAE): planner/plan (and planner/latent) out."""
     _service_environment("planner", zenoh_mode, connect, listen, credentials)
@@ -265,7 +275,7 @@ def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen:
     planner_main(robot, planner_mode, StandPlannerConfig(
         sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
         lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
-        recipe=recipe, cadence_map=cadence_map)
+        recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s)
 
 
 @run.command("wbc")
@@ -615,11 +625,12 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @robot_option
 @judged_recipe_option
 @cadence_map_option
+@joint_lead_option
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")
 def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_map: bool,
-                     quick: bool, out_dir: Path | None) -> None:
+                     joint_lead_s: float, quick: bool, out_dir: Path | None) -> None:
     """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
     walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
     from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
@@ -628,9 +639,10 @@ def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_m
     model_path = model_path or DEFAULT_MODEL
     _check_cadence_map(model_path, recipe, cadence_map)
     config = (EvaluationConfig.quick if quick else EvaluationConfig)(
-        robot=robot, recipe=recipe, cadence_map=cadence_map)
+        robot=robot, recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s)
     result = evaluate(model_path, config)
-    suffix = "_cadence" if cadence_map else ""
+    suffix = ("_cadence" if cadence_map else "") + (
+        f"_lead{1e3 * joint_lead_s:.0f}ms" if joint_lead_s > 0.0 else "")
     out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}{suffix}"
     path = write_evaluation(result, out_dir)
     click.echo(markdown(result))

@@ -91,6 +91,7 @@ class LaunchPlan:
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
     cadence_map: bool = False  # the VAE planner drives at the model's measured cadence map (ours)
+    joint_lead_s: float = 0.0  # the VAE planner's joint reference this far ahead (ours)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
     drive_hold_s: float | None = None  # how long the drives hold without commands; None: theirs
     # The router checks logins and every service is its client (zenoh_access.py says why);
@@ -114,6 +115,8 @@ class LaunchPlan:
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
             cadence = ["--cadence-map"] if self.cadence_map and self.planner == "vae" else []
+            if self.joint_lead_s > 0.0 and self.planner == "vae":
+                cadence += ["--joint-lead-s", f"{self.joint_lead_s:g}"]
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *cadence, *self._model_args()]))
             if self.monitor:
@@ -330,7 +333,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        recipe: str = "quadrature", verbose: bool = False,
        foxglove_port: int | None = None, access_control: bool = True,
        credentials: Path | None = None, drive_hold_s: float | None = None,
-       cadence_map: bool = False) -> Path | None:
+       cadence_map: bool = False, joint_lead_s: float = 0.0) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -349,10 +352,11 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
                       model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
                       foxglove_port=foxglove_port, access_control=access_control,
                       credentials=credentials, drive_hold_s=drive_hold_s,
-                      cadence_map=cadence_map)
+                      cadence_map=cadence_map, joint_lead_s=joint_lead_s)
     plan.build()
     launcher = Launcher(plan, port, verbose)
-    recipe_note = (f", recipe {recipe}{' + cadence map' if cadence_map else ''}"
+    lead_note = f" + joint lead {1e3 * joint_lead_s:.0f} ms" if joint_lead_s > 0.0 else ""
+    recipe_note = (f", recipe {recipe}{' + cadence map' if cadence_map else ''}{lead_note}"
                    if planner == "vae" else "")
     print(f"vaeloco up: {robot}, planner {planner}{recipe_note}, router on {launcher.endpoint}",
           flush=True)

@@ -48,6 +48,7 @@ from vaeloco.shared.robots import Robot
 from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
+MAX_JOINT_LEAD_S = 0.045  # 18 of the decoded horizon's 20 rows (400 Hz)
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 
 
@@ -71,10 +72,23 @@ class VaePlannerConfig:
     # swing the checkpoint's measured cadence map gives for the commanded one
     # (shared.cadence_map, ``cadence_<recipe>.json`` beside the model).
     cadence_map: bool = False
+    # Ours, off by default (the paper tracks the decoded rows as they come): the joint reference
+    # (q, qd; what the swing feet track with "joints") taken this far ahead in the decoded
+    # horizon, the last row held. The robot's swings lag the drive by 22-50 ms in closed loop
+    # (the drive -> plan -> WBC -> foot delay; BENCHMARKS.md, "Where the trot lag's drift comes
+    # from"); 0.03 s puts the encoder's trot back in quadrature with the drive.
+    joint_lead_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.recipe not in LATENT_RECIPES:
             raise ValueError(f"recipe must be one of {LATENT_RECIPES}, not {self.recipe!r}")
+        if not 0.0 <= self.joint_lead_s <= MAX_JOINT_LEAD_S:
+            raise ValueError(f"joint_lead_s must be in [0, {MAX_JOINT_LEAD_S}] s (inside the "
+                             f"decoded horizon), not {self.joint_lead_s}")
+
+    @property
+    def joint_lead_rows(self) -> int:
+        return round(self.joint_lead_s / TICK_S)
 
 
 class VaePlanner:
@@ -195,6 +209,10 @@ class VaePlanner:
         rows = fit.smooth(rows)
         q = rows[:, FEATURE_SLICES["q"]]
         qd = fit.rate(q)
+        lead = self.config.joint_lead_rows
+        if lead:  # the joint reference ahead (config), the last decoded row held
+            q = np.vstack([q[lead:], np.repeat(q[-1:], lead, axis=0)])
+            qd = np.vstack([qd[lead:], np.repeat(qd[-1:], lead, axis=0)])
         twist_base = rows[:, FEATURE_SLICES["cdot"]]
         dc = rows[:, FEATURE_SLICES["dc"]]
         # Base pose: yaw and x, y integrated from the measured pose with the decoded twist;
