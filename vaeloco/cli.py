@@ -32,8 +32,8 @@ cadence_map_option = click.option(
 
 joint_lead_option = click.option(
     "--joint-lead-s", type=click.FloatRange(0.0, 0.045), default=0.0, show_default=True,
-    help="VAE planner: track the decoded joint angles this far ahead (ours; 0.03 puts the "
-         "encoder's trot back in quadrature with the drive, BENCHMARKS.md).")
+    help="VAE planner: track the decoded joint angles this far ahead (ours; 0.03 brings the "
+         "encoder's trot lag into 90 ± 30° at a cost, BENCHMARKS.md).")
 
 
 @click.group()

@@ -114,11 +114,13 @@ class LaunchPlan:
                                            *self._model_args()]))
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            cadence = ["--cadence-map"] if self.cadence_map and self.planner == "vae" else []
-            if self.joint_lead_s > 0.0 and self.planner == "vae":
-                cadence += ["--joint-lead-s", f"{self.joint_lead_s:g}"]
+            vae_options = []
+            if self.planner == "vae":
+                vae_options += ["--cadence-map"] if self.cadence_map else []
+                if self.joint_lead_s > 0.0:
+                    vae_options += ["--joint-lead-s", f"{self.joint_lead_s:g}"]
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
-                                              *cadence, *self._model_args()]))
+                                              *vae_options, *self._model_args()]))
             if self.monitor:
                 respond = [] if self.monitor_respond else ["--no-respond"]
                 self.services.append(("monitor", [*respond, *self._model_args()]))

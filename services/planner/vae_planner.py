@@ -76,7 +76,8 @@ class VaePlannerConfig:
     # (q, qd; what the swing feet track with "joints") taken this far ahead in the decoded
     # horizon, the last row held. The robot's swings lag the drive by 22-50 ms in closed loop
     # (the drive -> plan -> WBC -> foot delay; BENCHMARKS.md, "Where the trot lag's drift comes
-    # from"); 0.03 s puts the encoder's trot back in quadrature with the drive.
+    # from"); 0.03 s brings the encoder's trot lag into 90 ± 30° at 0.3125-0.15 s swing, at a
+    # cost (a weaker trot, longer full support at stance 0, vx tracked shorter).
     joint_lead_s: float = 0.0
 
     def __post_init__(self) -> None:
