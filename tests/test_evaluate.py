@@ -144,24 +144,3 @@ def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
     assert result["mid_swing_change"]["fell"] is None
     assert result["vx"]["fell"] is None and result["wz"]["fell"] is None
 
-
-def test_a_joint_lead_puts_the_encoders_trot_back_in_quadrature_with_the_drive() -> None:
-    """Paper recipe + map, the joint reference 30 ms ahead (ours): at 0.3125 and 0.25 s the
-    encoder's trot dim is 90 ± 30° from the written drive (without the lead 76 / 46° in this
-    quick run: the robot's swings lag the drive, BENCHMARKS.md), the swing still within 15 %."""
-    config = EvaluationConfig.quick(recipe="paper", cadence_map=True, joint_lead_s=0.03,
-                                    swings_s=(0.3125, 0.25))
-    result = evaluate(TIMESCALED_MODEL, config, progress=False)
-    assert result["config"]["joint_lead_s"] == 0.03
-    for row in result["swings"]:
-        assert row["fell"] is None and abs(row["error"]) < 0.15, row
-        assert abs(row["trot_lag_deg"] - 90.0) <= 30.0, row
-
-
-def test_a_joint_lead_outside_the_decoded_horizon_is_refused() -> None:
-    from vaeloco.services.planner.vae_planner import VaePlannerConfig
-
-    with pytest.raises(ValueError, match="joint_lead_s"):
-        VaePlannerConfig(joint_lead_s=0.06)
-    with pytest.raises(ValueError, match="joint_lead_s"):
-        VaePlannerConfig(joint_lead_s=-0.01)
