@@ -21,9 +21,9 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 from bench.common import save
+from bench.loop import cpu_s as process_cpu_s
 from tests.helpers import free_port
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
 from vaeloco.shared.zenoh_settings import LEAN_RUNTIME, ZENOH_RUNTIME_ENV
@@ -34,8 +34,8 @@ LAYOUTS = ("default", "lean")
 
 
 def cpu_s() -> float:
-    fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """User + system CPU seconds of this process so far (bench.loop's reading of /proc)."""
+    return process_cpu_s(os.getpid())
 
 
 def _config(endpoint: str, listen: bool):
