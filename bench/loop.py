@@ -34,9 +34,11 @@ import zenoh
 from bench.common import percentiles_ms, save
 from tests.helpers import loopback_system, wait_alive
 from vaeloco import log
+from vaeloco.services.monitor.core import MonitorConfig
 from vaeloco.shared.clock import CONTROL_RATE_HZ, ticks_in
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Stats, decode
+from vaeloco.shared.vae_model import load_model
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
 
@@ -80,6 +82,15 @@ def first_publish_ns(channel: log.Channel) -> dict[int, int]:
     return out
 
 
+def monitor_samples_expected(ticks: int) -> int:
+    """The ELBO samples a monitor that keeps up judges in ``ticks`` states: one per
+    ``every_ticks`` once its encoder window is full and the first prediction's rows are in."""
+    config = MonitorConfig()
+    model = load_model(config.model_path).config
+    first = model.stride * (model.n_states - 1) + model.horizon - 1  # its tick index
+    return max(0, (ticks - 1 - first) // config.every_ticks + 1)
+
+
 def from_log(path: Path) -> dict:
     """Latencies, commands and the lowest base height of a run, from the recorder's MCAP (the
     bench itself subscribes to nothing at 400 Hz: the system measured is the system)."""
@@ -88,7 +99,12 @@ def from_log(path: Path) -> dict:
     commands = first_publish_ns(run["wbc/command"])
     plans = first_publish_ns(run["planner/plan"]) if "planner/plan" in run else {}
     heights = np.asarray(run["sim/state"]["base_pos_world"], dtype=float)[:, 2]
+    # the monitor's ELBO samples: one per 2 ticks once its window is full (DESIGN: f_enc)
+    elbo_ticks = (np.asarray(run["monitor/elbo"]["k"], dtype=np.int64) if "monitor/elbo" in run
+                  else np.zeros(0, dtype=np.int64))
     return {"commands": len(commands), "plans": len(plans),
+            "elbo_samples": int(elbo_ticks.size),
+            "elbo_expected": monitor_samples_expected(len(states)),
             "state_to_command": [(commands[k] - t) * 1e-9 for k, t in states.items()
                                  if k in commands],
             "state_to_plan": [(plans[k] - t) * 1e-9 for k, t in states.items() if k in plans],
@@ -152,8 +168,12 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             session.close()
         recorded = from_log(next(Path(runs).glob("*.mcap")))
     misses = stats[-1].deadline_misses if stats else -1
+    judged = ((recorded["elbo_samples"], recorded["elbo_expected"]) if planner_mode == "vae"
+              else (0, 0))  # the monitor runs beside the VAE planner only
     return {"ticks": ticks, "deadline_misses": misses, "miss_percent": 100.0 * misses / ticks,
             "commands": recorded["commands"], "plans": recorded["plans"],
+            "monitor_samples": judged[0], "monitor_samples_expected": judged[1],
+            "monitor_judged_percent": 100.0 * judged[0] / judged[1] if judged[1] else None,
             "state_to_command": percentiles_ms(recorded["state_to_command"]),
             "state_to_plan": percentiles_ms(recorded["state_to_plan"]),
             "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
@@ -180,6 +200,9 @@ def main() -> None:
     print(f"{args.robot}, planner {args.planner_mode}, {args.seconds:g} s real time: deadline "
           f"misses {r['deadline_misses']} / {r['ticks']} ({r['miss_percent']:.2f} %); "
           f"{r['plans']} ticks planned, {r['commands']} commanded")
+    if r["monitor_judged_percent"] is not None:
+        print(f"monitor: {r['monitor_samples']} of {r['monitor_samples_expected']} ELBO samples "
+              f"judged ({r['monitor_judged_percent']:.1f} %)")
     print(f"state → command p50 {s2c['p50_ms']:.3f} ms, p99 {s2c['p99_ms']:.3f} ms, "
           f"max {s2c['max_ms']:.1f} ms; state → plan p50 {s2p['p50_ms']:.3f} ms, "
           f"p99 {s2p['p99_ms']:.3f} ms; lowest base height {r['min_base_height_m']:.3f} m")

@@ -40,6 +40,10 @@ class Keys:
         return self.of("sim", "state")
 
     @property
+    def clock(self) -> str:
+        return self.of("sim", "clock")
+
+    @property
     def push(self) -> str:
         return self.of("sim", "push")
 

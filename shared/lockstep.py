@@ -5,7 +5,9 @@ That alone repeats the control loop, but not what steers it: the scenario's gait
 operator's ramps and the monitor's override would land at whatever tick they happen to arrive.
 So each such service is a *participant*: it declares the token ``<service>/lockstep`` and, while
 the sim runs in lockstep (the sim's own token ``sim/lockstep``), publishes ``<service>/tick``
-(:class:`TickDone`) once it has handled state k and sent everything it decided from it. The sim
+(:class:`TickDone`) once it has handled state k and sent everything it decided from it (a
+participant on the 50 Hz robot clock, the operator or the scenario, says the last tick before the
+next clock: nothing it decides can change in between). The sim
 steps from k only when every live participant has said so (:class:`LockstepBarrier`). A
 participant says ``tick -1`` as soon as it sees the sim's token, and the sim publishes its first
 state only once every participant has: a state that a participant missed would have to be sent

@@ -274,16 +274,26 @@ class Error(Message):
 
 @dataclass(frozen=True, eq=False)
 class TickDone(Message):
-    """Lockstep (``<service>/tick``): the sender has handled state k and sent everything it
-    decided from it, so the sim may step (``shared/lockstep.py``)."""
+    """Lockstep (``<service>/tick``): the sender has handled the states up to k and sent
+    everything it decided from them, so the sim may step (``shared/lockstep.py``)."""
 
     SCHEMA: ClassVar[str] = "vaeloco.TickDone"
     k: int = _int(low=-1)  # -1: following the sim's lockstep, no state handled yet
 
 
+@dataclass(frozen=True, eq=False)
+class Clock(Message):
+    """The robot clock (``sim/clock``): the tick and time of every ``CLOCK_TICKS``-th state, for
+    the services that need robot time but not the robot (the operator, the scenario)."""
+
+    SCHEMA: ClassVar[str] = "vaeloco.Clock"
+    k: int = _int()
+    t: float = _float(0.0)  # sim time of state k, s
+
+
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     RobotState, JointCommand, GaitParams, Plan, GaitOverride, Elbo, DisturbanceEvent, Push, Reset,
-    Stats, Error, PlannerLatent, TickDone,
+    Stats, Error, PlannerLatent, TickDone, Clock,
 )
 SCHEMAS: dict[str, type[Message]] = {cls.SCHEMA: cls for cls in MESSAGE_TYPES}
 _FIELD_SPECS: dict[type, dict[str, FieldSpec]] = {

@@ -44,7 +44,7 @@ ROUTER_FILE = "router.json5"  # a zenohd configuration with the dictionary and t
 # What each identity puts (topics after `vaeloco/<robot>/`), besides a service's own
 # stats and error keys (a service not listed, e.g. the recorder, puts only those).
 PUTS: dict[str, tuple[str, ...]] = {
-    "sim": ("sim/state",),
+    "sim": ("sim/state", "sim/clock"),
     "planner": ("planner/plan", "planner/latent"),
     "wbc": ("wbc/command",),
     "operator": ("operator/gait",),

@@ -1,12 +1,15 @@
-"""Zenoh adapter of the operator: ``operator/gait/set``, ``monitor/override`` and ``sim/state``
+"""Zenoh adapter of the operator: ``operator/gait/set``, ``monitor/override`` and ``sim/clock``
 in, ``operator/gait`` out (on every change, and to queries: ``vaeloco gait get``).
 
 The operator runs on robot time, as the scenario and the monitor do: the effective gait moves
-towards its target at every ``UPDATE_TICKS``-th state (50 Hz of robot time), in the handler of
-that state, so its rate limits ramp per second of robot time and the monitor's override expires
-after its ``expiry_s`` of robot time, in real time and in lockstep alike. Before the first state
-(no robot up yet) it runs on wall time, so a gait can be set and read without a sim. It takes
-part in lockstep (``shared/lockstep.py``): each state's gait goes out before its tick is done.
+towards its target at every robot clock (``sim/clock``, every ``CLOCK_TICKS`` = 8 states, 50 Hz
+of robot time), in the handler of that clock, so its rate limits ramp per second of robot time
+and the monitor's override lasts its ``expiry_s`` of robot time from the update that applies it,
+in real time and in lockstep alike. It needs the time only, so it reads the 50 Hz clock, not the
+400 Hz state. Before the first clock (no robot up yet) it runs on wall time, so a gait can be set
+and read without a sim. It takes part in lockstep (``shared/lockstep.py``): each update's gait
+goes out before its tick is done, and that tick covers the states up to the next clock (nothing
+the operator decides can change in between).
 """
 
 from __future__ import annotations
@@ -20,25 +23,24 @@ import zenoh
 
 from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.operator.envelope import envelope_for
-from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.clock import CLOCK_TICKS, TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
-from vaeloco.shared.messages import GaitOverride, GaitParams, RobotState, encode
+from vaeloco.shared.messages import Clock, GaitOverride, GaitParams, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.operator")
 
-UPDATE_TICKS = 8  # every 8th state (50 Hz of robot time) the effective gait moves to its target
-UPDATE_PERIOD_S = UPDATE_TICKS * TICK_S  # the same period in wall time, before any state
+UPDATE_PERIOD_S = CLOCK_TICKS * TICK_S  # the update period in wall time, before any clock
 
 
 class OperatorClock:
-    """Robot time from the state stream; wall time since start until a state arrives."""
+    """Robot time from the robot clock; wall time since start until a clock arrives."""
 
     def __init__(self) -> None:
         self._started = time.monotonic()
         self._robot_t_s: float | None = None
 
-    def on_state(self, t_s: float) -> None:
+    def on_robot_time(self, t_s: float) -> None:
         self._robot_t_s = t_s
 
     @property
@@ -59,12 +61,13 @@ class OperatorNode:
         self.clock = OperatorClock()
         self._lock = threading.Lock()
         self._last_tick_s: float | None = None
+        self._pending_override: GaitOverride | None = None  # applied at the next update
         keys = runtime.keys
         self._gait_pub = runtime.publisher(keys.gait, express=False)
         self._lockstep = LockstepParticipant(runtime)  # before the state handler can run
         runtime.subscribe(keys.gait_set, None, self._on_request)
         runtime.subscribe(keys.override, GaitOverride, self._on_override)
-        runtime.subscribe(keys.state, RobotState, self._on_state)
+        runtime.subscribe(keys.clock, Clock, self._on_clock)
         self._queryable = runtime.session.declare_queryable(keys.gait, self._on_query)
 
     # ------------------------------------------------------------------ Zenoh threads
@@ -73,24 +76,25 @@ class OperatorNode:
             self.core.apply_request(payload)
 
     def _on_override(self, override: GaitOverride, _key: str) -> None:
-        with self._lock:
-            self.core.apply_override(override, self.clock.now_s())
+        with self._lock:  # its expiry counts from the update that applies it
+            self._pending_override = override
 
-    def _on_state(self, state: RobotState, _key: str) -> None:
-        changed = None
+    def _on_clock(self, clock: Clock, _key: str) -> None:
         with self._lock:
-            self.clock.on_state(float(state.t))
-            if state.k % UPDATE_TICKS == 0:
-                changed = self._tick()
+            self.clock.on_robot_time(float(clock.t))
+            changed = self._tick()
         if changed is not None:  # published outside the lock: a congested link never holds it
             self._gait_pub.put(changed)
-        self._lockstep.done(state.k)
+        self._lockstep.done(clock.k + CLOCK_TICKS - 1)  # nothing changes before the next clock
 
     def _tick(self) -> GaitParams | None:
-        """Move the effective gait one step towards its target; the new gait if it changed.
-        Called with the lock held."""
+        """Apply a pending override, move the effective gait one step towards its target; the new
+        gait if it changed. Called with the lock held."""
         t0 = time.perf_counter()
         now_s = self.clock.now_s()
+        if self._pending_override is not None:
+            self.core.apply_override(self._pending_override, now_s)
+            self._pending_override = None
         # The first tick, and one on a clock that went back (a sim restarted), ramp nothing.
         dt_s = 0.0 if self._last_tick_s is None else max(0.0, now_s - self._last_tick_s)
         self._last_tick_s = now_s

@@ -1,8 +1,9 @@
-"""Zenoh adapter of the scenario: ``sim/state`` (the robot clock) in, ``operator/gait/set`` and
-``sim/push`` out.
+"""Zenoh adapter of the scenario: ``sim/clock`` (the robot clock, 50 Hz) in,
+``operator/gait/set`` and ``sim/push`` out.
 
 Each request goes out as JSON, exactly what a user's ``zenoh put`` sends, from the
-handler of the first state whose robot time reaches it. It takes part in lockstep
+handler of the first robot clock whose time reaches it (a step at a multiple of 20 ms of robot
+time goes out at its own tick, any other up to 18.75 ms later). It takes part in lockstep
 (``shared/lockstep.py``): in lockstep a step goes out at the same tick in every run. The service
 exits when the scenario is done.
 """
@@ -14,8 +15,9 @@ import logging
 import threading
 
 from vaeloco.services.scenario.core import ScenarioCore, ScenarioStep
+from vaeloco.shared.clock import CLOCK_TICKS, TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
-from vaeloco.shared.messages import RobotState, encode
+from vaeloco.shared.messages import Clock, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.scenario")
@@ -32,21 +34,23 @@ class ScenarioNode:
         self._request_pub = runtime.session.declare_publisher(runtime.keys.gait_set)
         self._push_pub = runtime.session.declare_publisher(runtime.keys.push)
         self._lockstep = LockstepParticipant(runtime)
-        runtime.subscribe(runtime.keys.state, RobotState, self._on_state)
+        runtime.subscribe(runtime.keys.clock, Clock, self._on_clock)
 
-    def _on_state(self, state: RobotState, _key: str) -> None:
+    def _on_clock(self, clock: Clock, _key: str) -> None:
         with self._lock:
             self.runtime.mode = "running"
-            for step in self.core.due(state.t):
+            # half a tick of slack: a step on the 20 ms grid goes out at its own tick whatever
+            # the rounding of the sim's accumulated time
+            for step in self.core.due(clock.t + 0.5 * TICK_S):
                 if step.request is not None:
-                    log.info("t = %.2f s: gait request %s", state.t, step.request)
+                    log.info("t = %.2f s: gait request %s", clock.t, step.request)
                     self._request_pub.put(json.dumps(step.request).encode())
                 else:
-                    log.info("t = %.2f s: push %s", state.t, step.push)
+                    log.info("t = %.2f s: push %s", clock.t, step.push)
                     self._push_pub.put(encode(step.push_message()))
             if self.core.done:
                 self._done.set()
-        self._lockstep.done(state.k)
+        self._lockstep.done(clock.k + CLOCK_TICKS - 1)  # nothing is due before the next clock
 
     def run(self) -> None:
         """Until the scenario is done (or the service is stopped)."""

@@ -1,4 +1,5 @@
-"""Zenoh adapter of the sim: publishes `sim/state`; takes `wbc/command`, `sim/push`, `sim/reset`.
+"""Zenoh adapter of the sim: publishes `sim/state` (and `sim/clock` with every 8th state);
+takes `wbc/command`, `sim/push`, `sim/reset`.
 
 Two clocks (DESIGN §4):
 
@@ -25,8 +26,9 @@ import zenoh
 
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.sim.drives import DriveConfig
+from vaeloco.shared.clock import is_clock_tick
 from vaeloco.shared.lockstep import LockstepBarrier
-from vaeloco.shared.messages import JointCommand, MessageError, Push, Reset
+from vaeloco.shared.messages import Clock, JointCommand, MessageError, Push, Reset, RobotState
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.sim")
@@ -52,6 +54,7 @@ class SimNode:
         self.core = SimCore(config.sim)
         keys = runtime.keys
         self._state_pub = runtime.publisher(keys.state, express=True)
+        self._clock_pub = runtime.publisher(keys.clock, express=True)
         self._lock = threading.Condition()
         self._command: JointCommand | None = None
         self._pending: list[Push | Reset] = []
@@ -92,6 +95,12 @@ class SimNode:
             self._lock.notify_all()
 
     # ------------------------------------------------------------------ loop thread
+    def _publish(self, state: RobotState) -> None:
+        """State k, then (every ``CLOCK_TICKS``) the robot clock at k."""
+        self._state_pub.put(state)
+        if is_clock_tick(state.k):
+            self._clock_pub.put(Clock(k=state.k, t=state.t))
+
     def _take_inputs(self) -> None:
         with self._lock:
             cmd, pending = self._command, self._pending
@@ -132,7 +141,7 @@ class SimNode:
                 if time.monotonic() > deadline:
                     resends += 1
                     deadline = time.monotonic() + self.config.lockstep_timeout_s
-                    self._state_pub.put(self.core.state)
+                    self._publish(self.core.state)
                     if resends == 1:
                         waiting_for = (["wbc"] if self._command is None or self._command.k < k
                                        else []) + (self._barrier.behind(k) if self._barrier
@@ -157,7 +166,7 @@ class SimNode:
             runtime.report_error(runtime.keys.state,
                                  f"lockstep: {', '.join(self._barrier.behind(-1))} not following "
                                  f"after {LOCKSTEP_FOLLOW_WAIT_S:.0f} s: starting anyway")
-        self._state_pub.put(core.state)
+        self._publish(core.state)
         next_tick_s = time.monotonic() + dt_s
         while runtime.running and (max_ticks is None or core.k < max_ticks):
             if self.config.lockstep and self._controller_alive:
@@ -177,7 +186,7 @@ class SimNode:
             if core.mode.value == "command" and core.last_command_k < core.k:
                 runtime.timer.miss()  # command k did not arrive by tick k+1
             state, events = core.step()
-            self._state_pub.put(state)
+            self._publish(state)
             runtime.timer.record(time.perf_counter() - t0)
             runtime.mode = core.mode.value
             for event in events:

@@ -1,27 +1,19 @@
 """The operator over Zenoh runs on robot time: its ramps and the override's expiry follow the
-``t`` of ``sim/state``, not the wall clock. A stand-in sim publishes states whose robot time
-runs at a quarter of wall speed (a lockstep run on a slow machine)."""
+``t`` of the robot clock (``sim/clock``), not the wall clock. A stand-in sim publishes the clock
+of every 8th tick with a robot time that runs at a quarter of wall speed (a lockstep run on a
+slow machine)."""
 
 from __future__ import annotations
 
 import threading
 import time
 
-import numpy as np
-
 from tests.helpers import blocking_publisher, client_session, loopback_system, wait_alive
+from vaeloco.shared.clock import CLOCK_TICKS
 from vaeloco.shared.keys import Keys
-from vaeloco.shared.messages import GaitOverride, GaitParams, RobotState, decode, encode
+from vaeloco.shared.messages import Clock, GaitOverride, GaitParams, decode, encode
 
 ROBOT_SPEED = 0.25  # robot seconds per wall second
-
-
-def robot_state(k: int, t_s: float) -> RobotState:
-    return RobotState(k=k, t=t_s, seq=k, base_pos_world=np.array([0.0, 0.0, 0.5]),
-                      base_quat_world=np.array([1.0, 0.0, 0.0, 0.0]), base_twist_base=np.zeros(6),
-                      q=np.zeros(12), qd=np.zeros(12), tau=np.zeros(12),
-                      foot_pos_base=np.zeros(12), foot_force_world=np.zeros(12),
-                      contact=np.ones(4))
 
 
 def test_ramps_and_the_override_expiry_run_on_robot_time():
@@ -31,21 +23,22 @@ def test_ramps_and_the_override_expiry_run_on_robot_time():
         # the contract's ranges (no envelope): a twist at the default 0.5 s swing is the point
         procs.start("run", "operator", "--planner-mode", "stand")
         wait_alive(session, keys.alive("operator"))
-        state_pub = blocking_publisher(session, keys.state)
+        clock_pub = blocking_publisher(session, keys.clock)
         robot_t = [0.0]
         stop = threading.Event()
 
-        def sim() -> None:  # 400 states per wall second, robot time at a quarter speed
+        def sim() -> None:  # 400 ticks per wall second, robot time at a quarter speed
             k, start = 0, time.monotonic()
             while not stop.is_set():
                 robot_t[0] = ROBOT_SPEED * (time.monotonic() - start)
-                state_pub.put(encode(robot_state(k, robot_t[0])))
+                if k % CLOCK_TICKS == 0:
+                    clock_pub.put(encode(Clock(k=k, t=robot_t[0])))
                 k += 1
                 time.sleep(0.0025)
 
         thread = threading.Thread(target=sim, daemon=True)
         thread.start()
-        time.sleep(0.5)  # the operator has seen the first states
+        time.sleep(0.5)  # the operator has seen the first clocks
 
         def gait() -> GaitParams:
             reply = next(r for r in session.get(keys.gait, timeout=2.0) if r.ok is not None)
