@@ -49,7 +49,8 @@ class PlannerParts:
 
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
                  model_path: str | None = None, recipe: str = "quadrature",
-                 cadence_map: bool = False, joint_lead_s: float = 0.0) -> PlannerParts:
+                 cadence_map: bool = False, joint_lead_s: float = 0.0,
+                 twist_feedback_per_s: float = 0.0) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(stand.plan, stand.reset)
@@ -63,7 +64,8 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
 
         paths = {} if model_path is None else {"model_path": Path(model_path)}
         config = VaePlannerConfig(recipe=recipe, cadence_map=cadence_map,
-                                  joint_lead_s=joint_lead_s, **paths)
+                                  joint_lead_s=joint_lead_s,
+                                  twist_feedback_per_s=twist_feedback_per_s, **paths)
         vae = VaePlanner(config, get_robot(robot))
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
@@ -71,6 +73,9 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         if config.joint_lead_s > 0.0:
             log.info("vae planner: joint reference %.0f ms ahead in the decoded horizon (ours)",
                      1e3 * config.joint_lead_s)
+        if config.twist_feedback_per_s > 0.0:
+            log.info("vae planner: twist feedback %g/s on the decoder's action (ours)",
+                     config.twist_feedback_per_s)
         if vae.cadence is not None:
             log.info("vae planner: cadence map on: drive swing %s s for commanded %s s",
                      [round(vae.drive_swing_s(s), 4) for s in (0.5, 0.25, 0.125)],
@@ -160,8 +165,9 @@ class PlannerNode:
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
          model_path: str | None = None, recipe: str = "quadrature",
-         cadence_map: bool = False, joint_lead_s: float = 0.0) -> None:
+         cadence_map: bool = False, joint_lead_s: float = 0.0,
+         twist_feedback_per_s: float = 0.0) -> None:
     parts = make_planner(mode, robot, stand_config, model_path, recipe, cadence_map,
-                         joint_lead_s)
+                         joint_lead_s, twist_feedback_per_s)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         PlannerNode(runtime, parts, mode).run()

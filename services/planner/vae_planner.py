@@ -49,6 +49,9 @@ from vaeloco.shared.vae_filter import LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
 MAX_JOINT_LEAD_S = 0.045  # 18 of the decoded horizon's 20 rows (400 Hz)
+MAX_TWIST_FEEDBACK_PER_S = 5.0  # the twist feedback's integral gain at most (time constant 0.2 s)
+# The twist feedback's correction of the decoder's action at most: vx, vy [m/s], wz [rad/s]
+MAX_TWIST_CORRECTION = np.array([0.2, 0.2, 0.3])
 MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced at most per plan
 
 
@@ -79,6 +82,12 @@ class VaePlannerConfig:
     # from"); 0.03 s brings the encoder's trot lag into 90 ± 30° at 0.3125-0.15 s swing, at a
     # cost (a weaker trot, longer full support at stance 0, vx tracked shorter).
     joint_lead_s: float = 0.0
+    # Ours, off by default (the paper decodes with the commanded twist as the action): the
+    # decoder's action is the command plus the integral of (command - measured base twist)
+    # times this gain [1/s], clipped to MAX_TWIST_CORRECTION, held at zero while standing. The
+    # decoder of the shipped recipe plans about 17 % short of a steady vx command (BENCHMARKS.md,
+    # "Twist feedback"); 1.0 closes the gap with a time constant of about a second.
+    twist_feedback_per_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.recipe not in LATENT_RECIPES:
@@ -86,6 +95,9 @@ class VaePlannerConfig:
         if not 0.0 <= self.joint_lead_s <= MAX_JOINT_LEAD_S:
             raise ValueError(f"joint_lead_s must be in [0, {MAX_JOINT_LEAD_S}] s (inside the "
                              f"decoded horizon), not {self.joint_lead_s}")
+        if not 0.0 <= self.twist_feedback_per_s <= MAX_TWIST_FEEDBACK_PER_S:
+            raise ValueError(f"twist_feedback_per_s must be in [0, {MAX_TWIST_FEEDBACK_PER_S}]"
+                             f" 1/s, not {self.twist_feedback_per_s}")
 
     @property
     def joint_lead_rows(self) -> int:
@@ -129,6 +141,7 @@ class VaePlanner:
         self.last_z_encoded: np.ndarray | None = None  # the encoder's output, before writing
         self.last_z_written: np.ndarray | None = None  # after writing, before the low-pass
         self.last_drive = 0.0
+        self.twist_correction = np.zeros(3)  # added to the commanded (vx, vy, wz): the feedback
         self._fit: HorizonFit | None = None
 
     def reset(self) -> None:
@@ -142,6 +155,7 @@ class VaePlanner:
         self._planned_k = -1
         self.last_z = self.last_z_encoded = self.last_z_written = None
         self.last_drive = 0.0
+        self.twist_correction = np.zeros(3)
 
     @property
     def written_dims(self) -> tuple[int, ...]:
@@ -197,10 +211,25 @@ class VaePlanner:
         for _ in range(ticks):
             z_filtered = self.filter.step(z)
         self.last_z, self.last_drive = z_filtered, drive
-        action = np.array([gait.vx, gait.vy, gait.wz])
+        action = self.action(state, gait, ticks)
         rows = self.model.decode_raw(z_filtered, action)  # (20, 60) feature units
         contacts = self.model.contacts(z_filtered) > self.config.contact_threshold  # (3, 4)
         return self._plan_from_rows(state, rows, contacts, gait)
+
+    def action(self, state: RobotState, gait: GaitParams, ticks: int = 1) -> np.ndarray:
+        """The decoder's action (vx, vy, wz): the commanded twist, plus the twist feedback's
+        correction (config) updated with the measured base twist over ``ticks`` ticks."""
+        command = np.array([gait.vx, gait.vy, gait.wz])
+        gain = self.config.twist_feedback_per_s
+        if gain > 0.0:
+            if gait.amplitude > 0.0:
+                measured = np.asarray(state.base_twist_base)[[0, 1, 5]]
+                self.twist_correction = np.clip(
+                    self.twist_correction + gain * ticks * TICK_S * (command - measured),
+                    -MAX_TWIST_CORRECTION, MAX_TWIST_CORRECTION)
+            else:  # standing: nothing to track
+                self.twist_correction = np.zeros(3)
+        return command + self.twist_correction
 
     def _plan_from_rows(self, state: RobotState, rows: np.ndarray, contacts: np.ndarray,
                         gait: GaitParams) -> Plan:
