@@ -19,6 +19,7 @@ is recorded): the bench subscribes only to the 1 Hz heartbeats, so it adds no lo
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -48,18 +49,54 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def descendants(pid: int) -> list[int]:
+    """The live processes started by ``pid`` and by them (the recorder's log-form process)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # gone meanwhile
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = [], [pid]
+    while todo:
+        found = children.get(todo.pop(), [])
+        out += found
+        todo += found
+    return out
+
+
+def machine_ticks() -> tuple[int, int]:
+    """(all CPU time, the part the hypervisor stole) of the machine so far, in clock ticks
+    (/proc/stat: user nice system idle iowait irq softirq steal)."""
+    fields = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    return sum(fields), fields[7]
+
+
 class CpuMeter:
-    """CPU of named processes between two snapshots, per wall second."""
+    """CPU of named processes and their children between two snapshots, per wall second."""
 
     def __init__(self) -> None:
         self.pids: dict[str, int] = {}
         self._start: tuple[float, dict[str, float]] | None = None
+        self._family: dict[str, list[int]] = {}  # each named process with its children
+        self._machine: tuple[int, int] = (0, 0)
         self.cores: dict[str, float] = {}
+        self.steal_percent: float | None = None  # of the machine's CPU time, while measuring
+
+    def _cpu_s(self, name: str) -> float:
+        total = 0.0
+        for pid in self._family[name]:
+            with contextlib.suppress(OSError):  # a child that ended: its CPU is not counted
+                total += cpu_s(pid)
+        return total
 
     def snapshot(self) -> tuple[float, dict[str, float]]:
-        return time.monotonic(), {name: cpu_s(pid) for name, pid in self.pids.items()}
+        return time.monotonic(), {name: self._cpu_s(name) for name in self._family}
 
     def start(self) -> None:
+        self._family = {name: [pid, *descendants(pid)] for name, pid in self.pids.items()}
+        self._machine = machine_ticks()
         self._start = self.snapshot()
 
     def start_once(self) -> None:
@@ -71,6 +108,8 @@ class CpuMeter:
             return
         (t0, c0), (t1, c1) = self._start, self.snapshot()
         self.cores = {name: (c1[name] - c0[name]) / (t1 - t0) for name in c0}
+        (total0, steal0), (total1, steal1) = self._machine, machine_ticks()
+        self.steal_percent = 100.0 * (steal1 - steal0) / max(1, total1 - total0)
 
 
 def first_publish_ns(channel: log.Channel) -> dict[int, int]:
@@ -179,6 +218,7 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             "sim_loop_p99_ms": stats[-1].loop_p99_ms if stats else None,
             "min_base_height_m": recorded["min_base_height_m"],
             "cpu_cores": meter.cores, "cpu_cores_total": sum(meter.cores.values()),
+            "steal_percent": meter.steal_percent,
             # per tick: the process's CPU beside its own timer (the core's work, last heartbeat)
             "cpu_ms_per_tick": {name: 1e3 * cores / CONTROL_RATE_HZ
                                 for name, cores in meter.cores.items()},
@@ -210,6 +250,7 @@ def main() -> None:
     print(f"bare-sleep floor ({floor['scheduling']}): late > {floor['late_threshold_ms']:g} ms "
           f"{floor['floor_misses']} / {floor['ticks']} ({floor['floor_miss_percent']:.2f} %), "
           f"p99 {floor['late_p99_ms']:.3f} ms, max {floor['late_max_ms']:.1f} ms")
+    print(f"CPU time stolen by the hypervisor: {r['steal_percent']:.2f} % of the machine's")
     print(f"CPU {r['cpu_cores_total']:.2f} cores: " + ", ".join(
         f"{name} {cores:.2f}" for name, cores in sorted(r["cpu_cores"].items(),
                                                         key=lambda item: -item[1])))
