@@ -244,7 +244,7 @@ def run() -> None:
 def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
             credentials: Path | None, lockstep: bool, duration: float | None, friction: float,
             seed: int, drive_hold_s: float | None) -> None:
-    """The MuJoCo robot: sim/state out; wbc/command, sim/push, sim/reset in."""
+    """The MuJoCo robot: sim/state and sim/clock out; wbc/command, sim/push, sim/reset in."""
     _service_environment("sim", zenoh_mode, connect, listen, credentials)
     from vaeloco.services.sim.node import main as sim_main
 
