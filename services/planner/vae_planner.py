@@ -85,8 +85,9 @@ class VaePlannerConfig:
     # Ours, off by default (the paper decodes with the commanded twist as the action): the
     # decoder's action is the command plus the integral of (command - measured base twist)
     # times this gain [1/s], clipped to MAX_TWIST_CORRECTION, held at zero while standing. The
-    # decoder of the shipped recipe plans about 17 % short of a steady vx command (BENCHMARKS.md,
-    # "Twist feedback"); 1.0 closes the gap with a time constant of about a second.
+    # decoder plans short of a steady vx command (the time-scaled 6/128: 0.250 m/s for 0.3; the
+    # shipped default walks 13.6 % short; BENCHMARKS.md, "Twist feedback"); 1.0 closes the gap
+    # with a time constant of about a second.
     twist_feedback_per_s: float = 0.0
 
     def __post_init__(self) -> None:
