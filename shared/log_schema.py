@@ -12,8 +12,8 @@ compact and every channel opens in Foxglove without conversion. The mapping is m
   row-major, flat: there are no nested arrays, which Foxglove's message paths cannot index;
 - a nested contract (the plan's ``gait``) → its own message type;
 - every message with a tick ``k`` gains ``timestamp`` (``google.protobuf.Timestamp``): its robot
-  time, ``RobotState.t`` for states and ``k`` × the control tick for the rest. ``RobotState.t``
-  itself is stored as that timestamp.
+  time, the sim's own ``t`` for states and clocks (``RobotState``, ``Clock``) and ``k`` × the
+  control tick for the rest. That ``t`` itself is stored as the timestamp.
 
 Four log-only schemas: ``vaeloco.GaitPhase`` (a measured swing or full-support phase, derived
 from the recorded contacts), ``vaeloco.PlanTick`` (a plan without its horizon: tick, sender, source,
@@ -41,7 +41,6 @@ from vaeloco.shared.messages import (
     GaitParams,
     Message,
     Plan,
-    RobotState,
 )
 
 PACKAGE = "vaeloco"
@@ -91,8 +90,8 @@ def _contract_message(cls: type[Message], name: str, *, tick_only: bool = False,
         _add_field(message, "timestamp", number, _F.TYPE_MESSAGE, type_name=_TIMESTAMP_TYPE)
         number += 1
     for field_name, spec in specs.items():
-        if cls is RobotState and field_name == "t":
-            continue  # stored as `timestamp`
+        if field_name == "t":
+            continue  # the robot time (RobotState, Clock): stored as `timestamp`
         if tick_only and spec.kind == "array" and field_name not in PLAN_TICK_ARRAYS:
             continue
         if spec.kind == "array":
@@ -241,11 +240,11 @@ class LogCodec:
               arrays: tuple[str, ...] | None = None) -> None:
         specs = msg.field_specs()
         if "k" in specs:
-            robot_time_s = msg.t if isinstance(msg, RobotState) else msg.k * TICK_S
+            robot_time_s = msg.t if "t" in specs else msg.k * TICK_S
             _set_timestamp(pb.timestamp, robot_time_s)
         array_fields: list[tuple[str, np.ndarray]] = []
         for name, spec in specs.items():
-            if isinstance(msg, RobotState) and name == "t":
+            if name == "t":
                 continue
             value = getattr(msg, name)
             if spec.kind == "array":
