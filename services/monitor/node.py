@@ -5,7 +5,10 @@ Every state is used, in order (a FIFO, not latest-only: the ELBO compares a pred
 contiguous states that followed it). A state that goes back in time or repeats an older tick is
 rejected on ``monitor/error``; the newest tick again is the sim's lockstep resend (it waits on
 someone): judged once, acknowledged again. A gap in the ticks (lost samples, an overrun queue)
-drops the history and the monitor re-arms after a fresh window. A ``sim/reset`` teleports the
+drops the history and the monitor re-arms after a fresh window. A monitor ``QUEUE_TICKS`` behind
+starts over from the newest state (:class:`StateQueue`): one gap, one re-arm — dropping only
+each new state while the queue stays full would cut the stream into many short gaps, each one a
+whole window to refill. A ``sim/reset`` teleports the
 robot, which is no disturbance: the history is dropped too. Each state is judged with the gait
 in effect when it arrived. The robot never depends on the monitor: no controller waits for it,
 so killing it only stops the ELBO stream and the cadence response. A responding monitor (its
@@ -30,6 +33,39 @@ QUEUE_TICKS = 800  # 2 s of states; a monitor this far behind drops them and sta
 _RESET = object()
 
 
+class StateQueue:
+    """A FIFO of the states to judge that, when full, drops everything queued and starts over
+    from the new item (a reset marker among the dropped is kept: it must still reach the core)."""
+
+    def __init__(self, capacity: int = QUEUE_TICKS) -> None:
+        self._items: queue.Queue = queue.Queue(maxsize=capacity)
+
+    def put(self, item: object) -> int:
+        """Queue ``item``; the number of states dropped to make room (0 but when full)."""
+        try:
+            self._items.put_nowait(item)
+            return 0
+        except queue.Full:
+            dropped, reset = 0, False
+            while True:
+                try:
+                    old = self._items.get_nowait()
+                except queue.Empty:
+                    break
+                if old is _RESET:
+                    reset = True
+                else:
+                    dropped += 1
+            if reset and item is not _RESET:
+                self._items.put_nowait(_RESET)
+            self._items.put_nowait(item)
+            return dropped
+
+    def get(self, timeout_s: float) -> object:
+        """The oldest item; raises ``queue.Empty`` after ``timeout_s``."""
+        return self._items.get(timeout=timeout_s)
+
+
 class MonitorNode:
     """Scores every state in order; publishes ELBO samples, events and the override."""
 
@@ -37,7 +73,7 @@ class MonitorNode:
         self.runtime = runtime
         self.core = core
         keys = runtime.keys
-        self._states: queue.Queue = queue.Queue(maxsize=QUEUE_TICKS)
+        self._states = StateQueue()
         self._lock = threading.Lock()
         self._gait = GaitParams()
         self._last_k = -1
@@ -75,14 +111,13 @@ class MonitorNode:
     def _on_reset(self, _msg: Reset, _key: str) -> None:
         with self._lock:
             self._last_k = self._handled_k = -1  # a reset may restart the tick count
-        self._enqueue(_RESET)  # if the queue is full, the history is dropped at the gap anyway
+        self._enqueue(_RESET)
 
     def _enqueue(self, item: object) -> None:
-        try:
-            self._states.put_nowait(item)
-        except queue.Full:
+        dropped = self._states.put(item)
+        if dropped:
             with self._lock:
-                self._dropped += 1
+                self._dropped += dropped
 
     # ------------------------------------------------------------------ loop thread
     def run(self) -> None:
@@ -94,7 +129,7 @@ class MonitorNode:
         runtime.ready()
         while runtime.running:
             try:
-                item = self._states.get(timeout=0.1)
+                item = self._states.get(timeout_s=0.1)
             except queue.Empty:
                 continue
             if item is _RESET:
