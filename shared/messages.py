@@ -202,7 +202,7 @@ class PlannerLatent(Message):
     """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
 
     SCHEMA: ClassVar[str] = "vaeloco.PlannerLatent"
-    VERSION: ClassVar[int] = 2  # 2: recipe and z_encoded
+    VERSION: ClassVar[int] = 3  # 2: recipe and z_encoded; 3: action
     k: int = _int()
     seq: int = _int()
     drive: float = _float()  # drive signal value A sin^3(phi) written into z[drive_dim]
@@ -212,6 +212,9 @@ class PlannerLatent(Message):
     # "paper": only z[drive_dim] is written (§III-B); "quadrature": the phase dims too (ours).
     recipe: str = _str(*LATENT_RECIPES)
     z_encoded: np.ndarray = _array(ANY)  # the encoder's posterior mean of the window, unwritten
+    # the decoder's action (vx, vy, wz; m/s, rad/s): the commanded twist, plus the twist
+    # feedback's correction when that option is on
+    action: np.ndarray = _array(3)
 
 
 # The contract's bounds: what a push may say. What the sim accepts without a fall test is far

@@ -142,6 +142,7 @@ class VaePlanner:
         self.last_z_encoded: np.ndarray | None = None  # the encoder's output, before writing
         self.last_z_written: np.ndarray | None = None  # after writing, before the low-pass
         self.last_drive = 0.0
+        self.last_action = np.zeros(3)  # the decoder's action of the last plan (vx, vy, wz)
         self.twist_correction = np.zeros(3)  # added to the commanded (vx, vy, wz): the feedback
         self._fit: HorizonFit | None = None
 
@@ -156,6 +157,7 @@ class VaePlanner:
         self._planned_k = -1
         self.last_z = self.last_z_encoded = self.last_z_written = None
         self.last_drive = 0.0
+        self.last_action = np.zeros(3)
         self.twist_correction = np.zeros(3)
 
     @property
@@ -173,7 +175,8 @@ class VaePlanner:
                              drive_dim=self.latent.drive_dim,
                              trot_dim=-1 if self.latent.trot_dim is None else self.latent.trot_dim,
                              recipe=self.config.recipe,
-                             z_encoded=np.asarray(self.last_z_encoded, dtype=float))
+                             z_encoded=np.asarray(self.last_z_encoded, dtype=float),
+                             action=np.asarray(self.last_action, dtype=float))
 
     def observe(self, state: RobotState) -> None:
         """Add a state to the encoder's 400 Hz buffer (a state already seen is ignored)."""
@@ -212,7 +215,7 @@ class VaePlanner:
         for _ in range(ticks):
             z_filtered = self.filter.step(z)
         self.last_z, self.last_drive = z_filtered, drive
-        action = self.action(state, gait, ticks)
+        action = self.last_action = self.action(state, gait, ticks)
         rows = self.model.decode_raw(z_filtered, action)  # (20, 60) feature units
         contacts = self.model.contacts(z_filtered) > self.config.contact_threshold  # (3, 4)
         return self._plan_from_rows(state, rows, contacts, gait)

@@ -23,7 +23,7 @@ from vaeloco.shared.robots import get_robot
 def test_without_feedback_the_robot_walks_short_of_vx_and_with_it_within_5_percent() -> None:
     """vx 0.3 m/s at swing 0.25 s: -13.6 % without the feedback in this quick run, -0.6 % with
     a gain of 1/s (the mean base velocity over the last 2.5 s, measured by the sim)."""
-    plain = twist_row(DEFAULT_MODEL, EvaluationConfig.quick(), "vx")
+    plain = twist_row(DEFAULT_MODEL, EvaluationConfig.quick(), "vx")  # action = the command
     fed = twist_row(DEFAULT_MODEL, EvaluationConfig.quick(twist_feedback_per_s=1.0), "vx")
     assert plain["fell"] is None and fed["fell"] is None
     assert plain["error"] < -0.05, plain

@@ -149,7 +149,8 @@ def test_states_load_back_as_episode_arrays(tmp_path):
 
 def planner_latent(k: int, recipe: str) -> bytes:
     return encode(PlannerLatent(k=k, seq=k, drive=0.5, z=np.zeros(6), drive_dim=1, trot_dim=3,
-                                recipe=recipe, z_encoded=np.full(6, 0.1)))
+                                recipe=recipe, z_encoded=np.full(6, 0.1),
+                                action=np.array([0.3, 0.0, 0.1])))
 
 
 def test_the_planners_recipe_is_a_metadata_record(tmp_path):
@@ -164,6 +165,7 @@ def test_the_planners_recipe_is_a_metadata_record(tmp_path):
     assert [(r["recipe"], r["from_k"]) for r in records] == [("paper", "1"), ("quadrature", "3")]
     assert records[0]["drive_dim"] == "1"
     np.testing.assert_allclose(run["planner/latent"]["z_encoded"][0], 0.1, rtol=4e-5)
+    np.testing.assert_allclose(run["planner/latent"]["action"][0], [0.3, 0.0, 0.1], rtol=4e-5)
 
 
 def test_a_map_whose_schema_is_not_a_string_does_not_stop_the_recording(tmp_path):
