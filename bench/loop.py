@@ -219,6 +219,8 @@ def measure(robot: str, seconds: float, planner_mode: str, walk: bool = False,
             "min_base_height_m": recorded["min_base_height_m"],
             "cpu_cores": meter.cores, "cpu_cores_total": sum(meter.cores.values()),
             "steal_percent": meter.steal_percent,
+            # the kernel's real-time budget per second (-1: no throttling of SCHED_FIFO tasks)
+            "sched_rt_runtime_us": int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text()),
             # per tick: the process's CPU beside its own timer (the core's work, last heartbeat)
             "cpu_ms_per_tick": {name: 1e3 * cores / CONTROL_RATE_HZ
                                 for name, cores in meter.cores.items()},
@@ -250,7 +252,8 @@ def main() -> None:
     print(f"bare-sleep floor ({floor['scheduling']}): late > {floor['late_threshold_ms']:g} ms "
           f"{floor['floor_misses']} / {floor['ticks']} ({floor['floor_miss_percent']:.2f} %), "
           f"p99 {floor['late_p99_ms']:.3f} ms, max {floor['late_max_ms']:.1f} ms")
-    print(f"CPU time stolen by the hypervisor: {r['steal_percent']:.2f} % of the machine's")
+    print(f"CPU time stolen by the hypervisor: {r['steal_percent']:.2f} % of the machine's; "
+          f"kernel real-time budget {r['sched_rt_runtime_us']} µs/s")
     print(f"CPU {r['cpu_cores_total']:.2f} cores: " + ", ".join(
         f"{name} {cores:.2f}" for name, cores in sorted(r["cpu_cores"].items(),
                                                         key=lambda item: -item[1])))
