@@ -139,10 +139,9 @@ def from_log(path: Path) -> dict:
     plans = first_publish_ns(run["planner/plan"]) if "planner/plan" in run else {}
     heights = np.asarray(run["sim/state"]["base_pos_world"], dtype=float)[:, 2]
     # the monitor's ELBO samples: one per 2 ticks once its window is full (DESIGN: f_enc)
-    elbo_ticks = (np.asarray(run["monitor/elbo"]["k"], dtype=np.int64) if "monitor/elbo" in run
-                  else np.zeros(0, dtype=np.int64))
+    elbo_samples = len(run["monitor/elbo"]["k"]) if "monitor/elbo" in run else 0
     return {"commands": len(commands), "plans": len(plans),
-            "elbo_samples": int(elbo_ticks.size),
+            "elbo_samples": elbo_samples,
             "elbo_expected": monitor_samples_expected(len(states)),
             "state_to_command": [(commands[k] - t) * 1e-9 for k, t in states.items()
                                  if k in commands],
