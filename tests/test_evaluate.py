@@ -74,8 +74,12 @@ def test_short_evaluation_measures_the_shipped_model(tmp_path) -> None:
     assert result["walks_swing_range_s"] == [0.25, 0.5]
     assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
     assert result["vx"]["measured"] > 0.15 and result["wz"]["measured"] > 0.2
+    height = result["swing_height"]  # the shipped model walks on at 0.8× of its amplitude
+    assert height["fell"] is None and height["swings"] >= 4, height
+    assert 0.01 < height["apex_m"] < 0.2 and 0.01 < height["apex_full_amplitude_m"] < 0.2, height
     row = summary_row(result)
-    assert "| quadrature | 0.25–0.5 |" in row and row.count("|") == 11
+    assert "| quadrature | 0.25–0.5 |" in row and row.count("|") == 12
+    assert row.endswith(" mm |"), row
     path = write_evaluation(result, tmp_path)
     assert json.loads(path.read_text())["config"]["recipe"] == "quadrature"
     assert (tmp_path / "evaluation.md").read_text().startswith("# Closed-loop evaluation")

@@ -15,6 +15,9 @@ Rows:
 - amplitude 0 -> stand (no foot lifts in the last second), then the amplitude back -> trot;
 - a mid-swing change 0.25 -> 0.125 s requested while a pair is half-way through its swing;
 - twist tracking: vx 0.3 m/s and wz 0.4 rad/s at swing 0.25 s (mean over the steady part);
+- swing height (§V-G): walking at vx 0.3 m/s and swing 0.25 s, the drive amplitude lowered to
+  0.8× (the demo square's last side): fell or not, the swing, and the feet's median apex
+  clearance before and after;
 - per swing row: the encoder's trot dim against the drive phase phi, z_trot ~ a sin(phi + lag)
   (the paper's "90 degrees out of phase", §III-A), with the lag at the dataset's cadence the
   reference; and where that lag comes from: the encoder's own drive dim against phi (the robot
@@ -40,7 +43,9 @@ from vaeloco import gait_metrics
 from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.geometry import feet_world
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
+from vaeloco.shared.robots import get_robot
 from vaeloco.shared.vae_latent import swing_sign
 from vaeloco.shared.vae_model import LatentInfo, load_model
 
@@ -62,6 +67,7 @@ class EvaluationConfig:
     vx_mps: float = 0.3
     wz_radps: float = 0.4
     operating_swing_s: float = 0.25  # the paper's operating cadence for the other rows (§V)
+    swing_height_fraction: float = 0.8  # the lowered amplitude of the swing-height row (demo's)
     swings_s_fast: tuple[float, ...] = (0.125,)  # stance 0 here too: the paper's fastest (§V-E)
     seed: int = 0
 
@@ -85,6 +91,7 @@ class Trace:
     drive_encoded: list[float] = field(default_factory=list)  # sign (z[d] - offset), encoder's
     swing_s: list[float] = field(default_factory=list)  # the effective gait's swing, per tick
     planned_contact: list[np.ndarray] = field(default_factory=list)  # the plan's first row
+    foot_z_world: list[np.ndarray] = field(default_factory=list)  # (4,) m
 
     def arrays(self, since_s: float = -math.inf) -> dict[str, np.ndarray]:
         t = np.asarray(self.t)
@@ -95,7 +102,8 @@ class Trace:
                 "trot_encoded": np.asarray(self.trot_encoded)[keep],
                 "drive_encoded": np.asarray(self.drive_encoded)[keep],
                 "swing_s": np.asarray(self.swing_s)[keep],
-                "planned_contact": np.asarray(self.planned_contact)[keep]}
+                "planned_contact": np.asarray(self.planned_contact)[keep],
+                "foot_z_world": np.asarray(self.foot_z_world)[keep]}
 
 
 class Run:
@@ -134,6 +142,9 @@ class Run:
             self.trace.phase.append(planner.drive.phase_unwrapped_rad)
             self.trace.swing_s.append(math.nan if tick.gait is None else tick.gait.swing_s)
             self.trace.planned_contact.append(np.atleast_2d(tick.plan.contact)[0] > 0.5)
+            self.trace.foot_z_world.append(feet_world(
+                state.base_pos_world[None], state.base_quat_world[None],
+                state.foot_pos_base[None])[0, :, 2])
             encoded = planner.last_z_encoded
             self.trace.trot_encoded.append(
                 math.nan if encoded is None or trot_dim is None else float(encoded[trot_dim]))
@@ -286,30 +297,62 @@ def twist_row(model_path: Path, config: EvaluationConfig, axis: str) -> dict[str
             "error": measured / command - 1.0}
 
 
+def apex_median_m(run: Run, data: dict[str, np.ndarray]) -> float:
+    """Median apex clearance of the feet's complete swings in ``data`` [m] (NaN without one)."""
+    apex = gait_metrics.apex_clearances_m(data["foot_z_world"], data["contact"],
+                                          get_robot(run.loop.sim.config.robot).foot_radius_m,
+                                          TICK_S)
+    return float(np.median(apex)) if apex.size else math.nan
+
+
+def swing_height_row(model_path: Path, config: EvaluationConfig) -> dict[str, Any]:
+    run = Run(model_path, config)
+    run.loop.request(swing_s=config.operating_swing_s, vx=config.vx_mps)
+    run.advance(config.settle_s + 1.0)
+    start = run.t_s
+    run.advance(config.measure_s)
+    apex_full_m = apex_median_m(run, run.trace.arrays(since_s=start))
+    run.loop.request(amplitude=config.swing_height_fraction * run.amplitude)
+    run.advance(config.settle_s)
+    start = run.t_s
+    run.advance(config.measure_s)
+    data = run.trace.arrays(since_s=start)
+    median, count = swing_median_s(data["contact"])
+    return {"amplitude_fraction": config.swing_height_fraction, "fell": run.fell,
+            "apex_full_amplitude_m": apex_full_m, "apex_m": apex_median_m(run, data),
+            "measured_swing_s": median, "swings": count,
+            "error": (median / config.operating_swing_s - 1.0 if math.isfinite(median)
+                      else math.nan)}
+
+
 def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None = None,
              progress: bool = True) -> dict[str, Any]:
     """Every row of the evaluation (module docstring) for one checkpoint and recipe."""
     config = config or EvaluationConfig()
     model_path = Path(model_path)
-    jobs: list[tuple[str, Any]] = [(f"swing {s:g} s", lambda s=s: swing_row(model_path, config, s))
-                                   for s in config.swings_s]
-    jobs += [("stance 0", lambda: stance_zero_row(model_path, config,
-                                                  config.operating_swing_s)),
-             ("stance 0 fastest", lambda: stance_zero_row(model_path, config,
-                                                          min(config.swings_s_fast))),
-             ("stand and resume", lambda: stand_and_resume_row(model_path, config)),
-             ("mid-swing change", lambda: mid_swing_row(model_path, config)),
-             ("vx", lambda: twist_row(model_path, config, "vx")),
-             ("wz", lambda: twist_row(model_path, config, "wz"))]
+    # (progress label, result key, row); the swing rows are collected in a list
+    jobs: list[tuple[str, str, Any]] = [
+        (f"swing {s:g} s", "swings", lambda s=s: swing_row(model_path, config, s))
+        for s in config.swings_s]
+    jobs += [("stance 0", "stance_0",
+              lambda: stance_zero_row(model_path, config, config.operating_swing_s)),
+             ("stance 0 fastest", "stance_0_fastest",
+              lambda: stance_zero_row(model_path, config, min(config.swings_s_fast))),
+             ("stand and resume", "stand_and_resume",
+              lambda: stand_and_resume_row(model_path, config)),
+             ("mid-swing change", "mid_swing_change", lambda: mid_swing_row(model_path, config)),
+             ("vx", "vx", lambda: twist_row(model_path, config, "vx")),
+             ("wz", "wz", lambda: twist_row(model_path, config, "wz")),
+             ("swing height", "swing_height", lambda: swing_height_row(model_path, config))]
     rows: dict[str, Any] = {"swings": []}
     bar = tqdm(jobs, desc=f"evaluate ({recipe_label(asdict(config))})", disable=not progress)
-    for name, job in bar:
-        bar.set_postfix_str(name)
+    for label, key, job in bar:
+        bar.set_postfix_str(label)
         row = job()
-        if name.startswith("swing"):
+        if key == "swings":
             rows["swings"].append(row)
         else:
-            rows[name.replace(" ", "_").replace("-", "_")] = row
+            rows[key] = row
     walking = [r["swing_s"] for r in rows["swings"] if r["walks"]]
     model = load_model(model_path)
     latent = model.latent
@@ -388,7 +431,16 @@ def markdown(result: dict[str, Any]) -> str:
               f"{mid['fell'] or 'no'}",
               f"- twist: vx {_fmt(vx['measured'])} m/s for {vx['commanded']:g} "
               f"({_fmt(100 * vx['error'], 1)} %), wz {_fmt(wz['measured'])} rad/s for "
-              f"{wz['commanded']:g} ({_fmt(100 * wz['error'], 1)} %)", ""]
+              f"{wz['commanded']:g} ({_fmt(100 * wz['error'], 1)} %)"]
+    height = result.get("swing_height")  # absent from evaluations made before the row
+    if height is not None:
+        lines.append(
+            f"- swing height: amplitude {height['amplitude_fraction']:g}× at swing "
+            f"{cfg['operating_swing_s']:g} s, vx {cfg['vx_mps']:g} m/s: fell: "
+            f"{height['fell'] or 'no'}, swing {_fmt(height['measured_swing_s'])} s "
+            f"({_fmt(100 * height['error'], 1)} %), apex {_fmt(1e3 * height['apex_m'], 0)} mm "
+            f"(at the full amplitude {_fmt(1e3 * height['apex_full_amplitude_m'], 0)} mm)")
+    lines.append("")
     return "\n".join(lines)
 
 
@@ -444,7 +496,8 @@ SUMMARY_SWINGS_S = (0.3125, 0.25, 0.15, 0.125)  # the paper's cadence sweep (§V
 
 def summary_row(result: dict[str, Any]) -> str:
     """One markdown row of an evaluation: steps, recipe, walking range, swing errors at the
-    paper's cadences, full support at stance 0 (fastest swing), twist errors, trot lags."""
+    paper's cadences, full support at stance 0 (fastest swing), twist errors, trot lags, the
+    lowered swing height (– for evaluations made before that row)."""
     by_swing = {r["swing_s"]: r for r in result["swings"]}
 
     def error(swing_s: float) -> str:
@@ -466,13 +519,23 @@ def summary_row(result: dict[str, Any]) -> str:
             f"{'–' if walks is None else f'{walks[0]:g}–{walks[1]:g}'} | "
             + " | ".join(error(s) for s in SUMMARY_SWINGS_S)
             + f" | {full_text} | {twist} | " + " / ".join(lag(s) for s in (0.3125, 0.25, 0.15))
-            + " |")
+            + f" | {swing_height_text(result.get('swing_height'))} |")
+
+
+def swing_height_text(row: dict[str, Any] | None) -> str:
+    """The swing-height row in a few characters: fell, or the apex before → after."""
+    if row is None:
+        return "–"
+    if row["fell"]:
+        return "fell"
+    return (f"{_fmt(1e3 * row['apex_full_amplitude_m'], 0)} → {_fmt(1e3 * row['apex_m'], 0)} mm")
 
 
 SUMMARY_HEADER = ("| steps | recipe | walks [s] | "
                   + " | ".join(f"swing error at {s:g} s" for s in SUMMARY_SWINGS_S)
                   + " | full support at stance 0, fastest swing [ms] | vx / wz error | encoder "
-                  "trot lag at 0.3125 / 0.25 / 0.15 s [°] |\n" + "|---" * 10 + "|")
+                  "trot lag at 0.3125 / 0.25 / 0.15 s [°] | apex, full → lowered amplitude [mm] |\n"
+                  + "|---" * 11 + "|")
 
 
 def milestone_table(run_dir: Path) -> str | None:
