@@ -29,6 +29,7 @@ import threading
 
 import zenoh
 
+from vaeloco.shared.clock import CLOCK_TICKS
 from vaeloco.shared.messages import TickDone
 from vaeloco.shared.runtime import ServiceRuntime
 
@@ -69,6 +70,11 @@ class LockstepParticipant:
         """State ``k`` is handled and everything decided from it is sent."""
         if self._active.is_set():
             self._done_pub.put(TickDone(k=k))
+
+    def done_until_next_clock(self, clock_k: int) -> None:
+        """A participant on the 50 Hz robot clock has handled the clock of state ``clock_k``:
+        it decides nothing before the next clock, so the ticks up to that one are done too."""
+        self.done(clock_k + CLOCK_TICKS - 1)
 
     def close(self) -> None:
         self._token.undeclare()

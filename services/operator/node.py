@@ -85,7 +85,7 @@ class OperatorNode:
             changed = self._tick()
         if changed is not None:  # published outside the lock: a congested link never holds it
             self._gait_pub.put(changed)
-        self._lockstep.done(clock.k + CLOCK_TICKS - 1)  # nothing changes before the next clock
+        self._lockstep.done_until_next_clock(clock.k)
 
     def _tick(self) -> GaitParams | None:
         """Apply a pending override, move the effective gait one step towards its target; the new

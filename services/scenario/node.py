@@ -15,7 +15,7 @@ import logging
 import threading
 
 from vaeloco.services.scenario.core import ScenarioCore, ScenarioStep
-from vaeloco.shared.clock import CLOCK_TICKS, TICK_S
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
 from vaeloco.shared.messages import Clock, encode
 from vaeloco.shared.runtime import ServiceRuntime
@@ -50,7 +50,7 @@ class ScenarioNode:
                     self._push_pub.put(encode(step.push_message()))
             if self.core.done:
                 self._done.set()
-        self._lockstep.done(clock.k + CLOCK_TICKS - 1)  # nothing is due before the next clock
+        self._lockstep.done_until_next_clock(clock.k)
 
     def run(self) -> None:
         """Until the scenario is done (or the service is stopped)."""
