@@ -52,35 +52,41 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
     monkeypatch.setattr(monitor_node, "main", lambda robot, config: seen.update(monitor=config))
     monkeypatch.setattr(planner_node, "main",
                         lambda robot, mode, stand, model_path, recipe, cadence_map,
-                        joint_lead_s, twist_feedback_per_s: seen.update(
+                        joint_lead_s, twist_feedback_per_s, stand_at_zero_amplitude: seen.update(
                             planner=model_path, cadence_map=cadence_map,
-                            joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s))
+                            joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s,
+                            stand_at_zero_amplitude=stand_at_zero_amplitude))
     runner = CliRunner()
     for argv in (["run", "monitor", "--model", str(MODEL)],
                  ["run", "planner", "--planner-mode", "vae", "--model", str(MODEL),
-                  "--joint-lead-s", "0.03", "--twist-feedback-per-s", "1"]):
+                  "--joint-lead-s", "0.03", "--twist-feedback-per-s", "1",
+                  "--stand-at-zero-amplitude"]):
         result = runner.invoke(main, argv)
         assert result.exit_code == 0, result.output
     assert Path(seen["monitor"].model_path) == MODEL
     assert Path(seen["planner"]) == MODEL and seen["joint_lead_s"] == 0.03
-    assert seen["twist_feedback_per_s"] == 1.0
+    assert seen["twist_feedback_per_s"] == 1.0 and seen["stand_at_zero_amplitude"] is True
     refused = runner.invoke(main, ["run", "planner", "--planner-mode", "vae",
                                    "--joint-lead-s", "0.2"])
     assert refused.exit_code == 2 and "--joint-lead-s" in refused.output
 
 
-def test_up_hands_the_joint_lead_and_the_twist_feedback_to_the_planner_only(monkeypatch):
+def test_up_hands_the_joint_lead_the_twist_feedback_and_the_stance_to_the_planner_only(
+        monkeypatch):
     monkeypatch.setattr(launcher, "Launcher", FakeLauncher)
     result = CliRunner().invoke(main, ["up", "--recipe", "paper", "--joint-lead-s", "0.03",
-                                       "--twist-feedback-per-s", "1", "--port", "0",
+                                       "--twist-feedback-per-s", "1",
+                                       "--stand-at-zero-amplitude", "--port", "0",
                                        "--duration", "1"])
     assert result.exit_code == 0, result.output
-    assert "recipe paper + joint lead 30 ms + twist feedback 1/s" in result.output
+    assert ("recipe paper + joint lead 30 ms + twist feedback 1/s + stance at amplitude 0"
+            in result.output)
     services = dict(FakeLauncher.plans[-1].services)
     args = services["planner"]
     assert args[args.index("--joint-lead-s") + 1] == "0.03"
     assert args[args.index("--twist-feedback-per-s") + 1] == "1"
-    for option in ("--joint-lead-s", "--twist-feedback-per-s"):
+    assert "--stand-at-zero-amplitude" in args
+    for option in ("--joint-lead-s", "--twist-feedback-per-s", "--stand-at-zero-amplitude"):
         assert not any(option in args for name, args in services.items() if name != "planner")
 
 

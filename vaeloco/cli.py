@@ -38,6 +38,10 @@ twist_feedback_option = click.option(
     "--twist-feedback-per-s", type=click.FloatRange(0.0, 5.0), default=0.0, show_default=True,
     help="VAE planner: add the integral of the commanded minus the measured base twist, times "
          "this gain, to the decoder's action (ours; 1.0 tracks a steady twist, BENCHMARKS.md).")
+stand_option = click.option(
+    "--stand-at-zero-amplitude", is_flag=True,
+    help="VAE planner: at amplitude 0 plan all four feet in stance, whatever the contact "
+         "predictor says (ours; the time-scaled 125/256 needs it to stand, BENCHMARKS.md).")
 
 
 @click.group()
@@ -75,6 +79,7 @@ def main(log_level: str) -> None:
 @cadence_map_option
 @joint_lead_option
 @twist_feedback_option
+@stand_option
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 @click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
               flag_value=8765, default=None,
@@ -92,7 +97,7 @@ def main(log_level: str) -> None:
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
        recipe: str, cadence_map: bool, joint_lead_s: float, twist_feedback_per_s: float,
-       verbose: bool,
+       stand_at_zero_amplitude: bool, verbose: bool,
        foxglove_port: int | None,
        credentials: Path | None, no_access_control: bool, drive_hold_s: float | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
@@ -119,7 +124,8 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
                foxglove_port=foxglove_port, access_control=not no_access_control,
                credentials=credentials, drive_hold_s=drive_hold_s, cadence_map=cadence_map,
-               joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s)
+               joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s,
+               stand_at_zero_amplitude=stand_at_zero_amplitude)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -261,6 +267,7 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
 @cadence_map_option
 @joint_lead_option
 @twist_feedback_option
+@stand_option
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="stand: lateral sway amplitude, m.")
 @click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
@@ -272,7 +279,8 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
 def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
                 credentials: Path | None, planner_mode: str, model_path: Path | None,
                 recipe: str, cadence_map: bool, joint_lead_s: float,
-                twist_feedback_per_s: float, sway_lateral: float, sway_yaw: float,
+                twist_feedback_per_s: float, stand_at_zero_amplitude: bool,
+                sway_lateral: float, sway_yaw: float,
                 sway_hz: float, lift_leg: str | None) -> None:
     """The plan source (stand, expert or VAE): planner/plan (and planner/latent) out."""
     _service_environment("planner", zenoh_mode, connect, listen, credentials)
@@ -283,7 +291,8 @@ def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen:
         sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
         lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
         recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s,
-        twist_feedback_per_s=twist_feedback_per_s)
+        twist_feedback_per_s=twist_feedback_per_s,
+        stand_at_zero_amplitude=stand_at_zero_amplitude)
 
 
 @run.command("wbc")
@@ -635,12 +644,13 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @cadence_map_option
 @joint_lead_option
 @twist_feedback_option
+@stand_option
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")
 def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_map: bool,
-                     joint_lead_s: float, twist_feedback_per_s: float, quick: bool,
-                     out_dir: Path | None) -> None:
+                     joint_lead_s: float, twist_feedback_per_s: float,
+                     stand_at_zero_amplitude: bool, quick: bool, out_dir: Path | None) -> None:
     """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
     walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
     from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
@@ -650,11 +660,12 @@ def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_m
     _check_cadence_map(model_path, recipe, cadence_map)
     config = (EvaluationConfig.quick if quick else EvaluationConfig)(
         robot=robot, recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s,
-        twist_feedback_per_s=twist_feedback_per_s)
+        twist_feedback_per_s=twist_feedback_per_s, stand_at_zero_amplitude=stand_at_zero_amplitude)
     result = evaluate(model_path, config)
     suffix = ("_cadence" if cadence_map else "") + (
         f"_lead{1e3 * joint_lead_s:.0f}ms" if joint_lead_s > 0.0 else "") + (
-        f"_twist{twist_feedback_per_s:g}" if twist_feedback_per_s > 0.0 else "")
+        f"_twist{twist_feedback_per_s:g}" if twist_feedback_per_s > 0.0 else "") + (
+        "_stand0" if stand_at_zero_amplitude else "")
     out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}{suffix}"
     path = write_evaluation(result, out_dir)
     click.echo(markdown(result))

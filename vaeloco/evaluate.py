@@ -41,6 +41,7 @@ from tqdm import tqdm
 
 from vaeloco import gait_metrics
 from vaeloco.loops import vae_loop
+from vaeloco.services.planner.recipe import recipe_label as planner_recipe_label
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.geometry import feet_world
@@ -59,6 +60,7 @@ class EvaluationConfig:
     cadence_map: bool = False  # drive at the checkpoint's measured cadence map (ours)
     joint_lead_s: float = 0.0  # the planner's joint reference this far ahead (ours)
     twist_feedback_per_s: float = 0.0  # the planner's twist feedback gain, 1/s (ours)
+    stand_at_zero_amplitude: bool = False  # the planner's all-stance plan at amplitude 0 (ours)
     swings_s: tuple[float, ...] = (0.6, 0.5, 0.4, 0.3125, 0.25, 0.2, 0.15, 0.125, 0.1)
     warmup_s: float = 3.0  # trotting at the dataset's gait before each row's request
     settle_s: float = 2.0  # after a request, before measuring
@@ -113,7 +115,8 @@ class Run:
         planner_config = VaePlannerConfig(model_path=Path(model_path), recipe=config.recipe,
                                           cadence_map=config.cadence_map,
                                           joint_lead_s=config.joint_lead_s,
-                                          twist_feedback_per_s=config.twist_feedback_per_s)
+                                          twist_feedback_per_s=config.twist_feedback_per_s,
+                                          stand_at_zero_amplitude=config.stand_at_zero_amplitude)
         self.loop = vae_loop(config.robot, seed=config.seed, planner_config=planner_config)
         self.latent = self.loop.planner.latent
         self.amplitude = float(self.latent.drive_amplitude)
@@ -387,12 +390,11 @@ def _fmt(value: Any, digits: int = 3) -> str:
 
 
 def recipe_label(config: dict[str, Any]) -> str:
-    """The recipe as results name it: ``paper``, or ``paper + cadence map`` (+ joint lead)."""
-    lead_s = config.get("joint_lead_s", 0.0)
-    feedback = config.get("twist_feedback_per_s", 0.0)
-    return (config["recipe"] + (" + cadence map" if config.get("cadence_map") else "")
-            + (f" + joint lead {1e3 * lead_s:.0f} ms" if lead_s else "")
-            + (f" + twist feedback {feedback:g}/s" if feedback else ""))
+    """The recipe of an evaluation's config, as results name it (``paper + cadence map``, ...);
+    options an older evaluation did not have count as off."""
+    return planner_recipe_label(
+        config["recipe"], config.get("cadence_map", False), config.get("joint_lead_s", 0.0),
+        config.get("twist_feedback_per_s", 0.0), config.get("stand_at_zero_amplitude", False))
 
 
 def markdown(result: dict[str, Any]) -> str:

@@ -50,7 +50,8 @@ class PlannerParts:
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
                  model_path: str | None = None, recipe: str = "quadrature",
                  cadence_map: bool = False, joint_lead_s: float = 0.0,
-                 twist_feedback_per_s: float = 0.0) -> PlannerParts:
+                 twist_feedback_per_s: float = 0.0,
+                 stand_at_zero_amplitude: bool = False) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(stand.plan, stand.reset)
@@ -65,7 +66,8 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         paths = {} if model_path is None else {"model_path": Path(model_path)}
         config = VaePlannerConfig(recipe=recipe, cadence_map=cadence_map,
                                   joint_lead_s=joint_lead_s,
-                                  twist_feedback_per_s=twist_feedback_per_s, **paths)
+                                  twist_feedback_per_s=twist_feedback_per_s,
+                                  stand_at_zero_amplitude=stand_at_zero_amplitude, **paths)
         vae = VaePlanner(config, get_robot(robot))
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
@@ -76,6 +78,8 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         if config.twist_feedback_per_s > 0.0:
             log.info("vae planner: twist feedback %g/s on the decoder's action (ours)",
                      config.twist_feedback_per_s)
+        if config.stand_at_zero_amplitude:
+            log.info("vae planner: all four feet planned in stance at amplitude 0 (ours)")
         if vae.cadence is not None:
             log.info("vae planner: cadence map on: drive swing %s s for commanded %s s",
                      [round(vae.drive_swing_s(s), 4) for s in (0.5, 0.25, 0.125)],
@@ -166,8 +170,8 @@ class PlannerNode:
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
          model_path: str | None = None, recipe: str = "quadrature",
          cadence_map: bool = False, joint_lead_s: float = 0.0,
-         twist_feedback_per_s: float = 0.0) -> None:
+         twist_feedback_per_s: float = 0.0, stand_at_zero_amplitude: bool = False) -> None:
     parts = make_planner(mode, robot, stand_config, model_path, recipe, cadence_map,
-                         joint_lead_s, twist_feedback_per_s)
+                         joint_lead_s, twist_feedback_per_s, stand_at_zero_amplitude)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         PlannerNode(runtime, parts, mode).run()

@@ -89,6 +89,12 @@ class VaePlannerConfig:
     # shipped default walks 13.6 % short; BENCHMARKS.md, "Twist feedback"); 1.0 closes the gap
     # with a time constant of about a second.
     twist_feedback_per_s: float = 0.0
+    # Ours, off by default (the paper: the contact predictor's schedule as it comes, and at
+    # amplitude 0 "the white-space in the contact schedule disappears", §VI): at amplitude 0 the
+    # plan has all four feet in stance. The time-scaled 125/256 (20k) with the paper's recipe
+    # keeps planning swings there — the encoder's inferred dims still say trot — and steps on
+    # until it falls (BENCHMARKS.md, "Standing at amplitude 0").
+    stand_at_zero_amplitude: bool = False
 
     def __post_init__(self) -> None:
         if self.recipe not in LATENT_RECIPES:
@@ -218,6 +224,8 @@ class VaePlanner:
         action = self.last_action = self.action(state, gait, ticks)
         rows = self.model.decode_raw(z_filtered, action)  # (20, 60) feature units
         contacts = self.model.contacts(z_filtered) > self.config.contact_threshold  # (3, 4)
+        if self.config.stand_at_zero_amplitude and gait.amplitude == 0.0:
+            contacts[:] = True
         return self._plan_from_rows(state, rows, contacts, gait)
 
     def action(self, state: RobotState, gait: GaitParams, ticks: int = 1) -> np.ndarray:
