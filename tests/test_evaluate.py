@@ -95,7 +95,8 @@ CADENCES_MODEL = (Path(__file__).resolve().parents[1]
 def test_the_paper_recipe_walks_the_fast_cadences_on_the_several_cadence_model() -> None:
     """Paper recipe (z[d] written, the encoder gives the rest): the gait follows the drive at
     0.25 s and 0.15 s, where the one-cadence model's shank hits the ground (BENCHMARKS.md)."""
-    config = EvaluationConfig.quick(recipe="paper", swings_s=(0.5, 0.25, 0.15))
+    config = EvaluationConfig.quick(recipe="paper", swings_s=(0.5, 0.25, 0.15),
+                                    swing_height_fraction=None)
     result = evaluate(CADENCES_MODEL, config, progress=False)
     by_swing = {row["swing_s"]: row for row in result["swings"]}
     for swing_s in (0.5, 0.25, 0.15):
@@ -131,8 +132,10 @@ def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
     command over 312.5 -> 125 ms, full support at stance 0 (swing 125 ms) within the paper's
     ≤ 25 ms, stand and resume, no fall anywhere (BENCHMARKS.md, "Time-scaled cadences")."""
     config = EvaluationConfig.quick(recipe="paper", cadence_map=True,
-                                    swings_s=(0.3125, 0.25, 0.15, 0.125))
+                                    swings_s=(0.3125, 0.25, 0.15, 0.125),
+                                    swing_height_fraction=None)
     result = evaluate(TIMESCALED_MODEL, config, progress=False)
+    assert "swing_height" not in result  # the row asked away (its own test: the shipped model)
     for row in result["swings"]:
         assert row["fell"] is None and row["swings"] >= 4, row
         assert abs(row["measured_swing_s"] / row["swing_s"] - 1.0) < 0.15, row

@@ -69,7 +69,8 @@ class EvaluationConfig:
     vx_mps: float = 0.3
     wz_radps: float = 0.4
     operating_swing_s: float = 0.25  # the paper's operating cadence for the other rows (§V)
-    swing_height_fraction: float = 0.8  # the lowered amplitude of the swing-height row (demo's)
+    # the lowered amplitude of the swing-height row (the demo square's); None: no such row
+    swing_height_fraction: float | None = 0.8
     swings_s_fast: tuple[float, ...] = (0.125,)  # stance 0 here too: the paper's fastest (§V-E)
     seed: int = 0
 
@@ -347,6 +348,8 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
              ("vx", "vx", lambda: twist_row(model_path, config, "vx")),
              ("wz", "wz", lambda: twist_row(model_path, config, "wz")),
              ("swing height", "swing_height", lambda: swing_height_row(model_path, config))]
+    if config.swing_height_fraction is None:
+        jobs.pop()
     rows: dict[str, Any] = {"swings": []}
     bar = tqdm(jobs, desc=f"evaluate ({recipe_label(asdict(config))})", disable=not progress)
     for label, key, job in bar:
