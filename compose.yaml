@@ -6,6 +6,8 @@
 #   docker compose up --build          # ANYmal B in real time, the demo square, logs in ./runs
 #   VAELOCO_ROBOT=anymal_c docker compose up          # ANYmal C
 #   VAELOCO_RECIPE=paper docker compose up            # the VAE planner writes z[d] only
+#   VAELOCO_TWIST_FEEDBACK_PER_S=1 docker compose up  # our deviations, read by `run planner`:
+#     also VAELOCO_CADENCE_MAP=1, VAELOCO_JOINT_LEAD_S=0.015, VAELOCO_STAND_AT_ZERO_AMPLITUDE=1
 #   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
 #   zenoh --config credentials/user.json5 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
 #   VAELOCO_CREDENTIALS=credentials vaeloco gait set --swing 0.3
@@ -27,6 +29,11 @@ x-vaeloco: &vaeloco
     VAELOCO_ZENOH_CONNECT: tcp/router:7447
     VAELOCO_CREDENTIALS: /credentials  # each service logs in as itself
     VAELOCO_LOCKSTEP: ${VAELOCO_LOCKSTEP:-}
+    # the VAE planner's deviations from the paper (ours; empty: off, as on `vaeloco up`)
+    VAELOCO_CADENCE_MAP: ${VAELOCO_CADENCE_MAP:-}
+    VAELOCO_JOINT_LEAD_S: ${VAELOCO_JOINT_LEAD_S:-}
+    VAELOCO_TWIST_FEEDBACK_PER_S: ${VAELOCO_TWIST_FEEDBACK_PER_S:-}
+    VAELOCO_STAND_AT_ZERO_AMPLITUDE: ${VAELOCO_STAND_AT_ZERO_AMPLITUDE:-}
     MUJOCO_GL: osmesa
 
 services:

@@ -119,3 +119,34 @@ def test_image_dependencies_are_the_projects_with_torchs_cpu_pin():
                              capture_output=True, text=True, check=True).stdout.split()
     assert "torch==2.13.0" in printed and any(p.startswith("mujoco") for p in printed)
     assert "docker/requirements.py" in (ROOT / "Dockerfile").read_text()
+
+
+def test_the_planners_deviations_come_from_the_environment_compose_passes(monkeypatch):
+    """compose passes each of our deviations as an empty-by-default variable: empty, the
+    planner parses as with no option (off, like the launcher's default); set, `vaeloco run
+    planner` takes it; the launcher's own services never inherit one."""
+    from vaeloco.launcher import service_environment
+    from vaeloco.services.planner.recipe import DEVIATION_ENVVARS
+
+    environment = compose()["services"]["planner"]["environment"]
+    command = [interpolate(t) for t in compose()["services"]["planner"]["command"]][2:]
+    for variable in DEVIATION_ENVVARS.values():
+        assert interpolate(environment[variable]) == "", variable
+        monkeypatch.setenv(variable, "")
+    defaults = parse_run(command).params
+    assert not defaults["cadence_map"] and not defaults["stand_at_zero_amplitude"]
+    assert defaults["joint_lead_s"] == 0.0 and defaults["twist_feedback_per_s"] == 0.0
+    for variable, value in (("VAELOCO_CADENCE_MAP", "1"), ("VAELOCO_JOINT_LEAD_S", "0.015"),
+                            ("VAELOCO_TWIST_FEEDBACK_PER_S", "1"),
+                            ("VAELOCO_STAND_AT_ZERO_AMPLITUDE", "1")):
+        monkeypatch.setenv(variable, value)
+    params = parse_run(command).params
+    assert params["cadence_map"] and params["stand_at_zero_amplitude"]
+    assert params["joint_lead_s"] == 0.015 and params["twist_feedback_per_s"] == 1.0
+    monkeypatch.setenv("VAELOCO_TWIST_FEEDBACK_PER_S", "50")  # out of range: a usage error
+    with pytest.raises(click.BadParameter):
+        parse_run(command)
+    assert not set(DEVIATION_ENVVARS.values()) & set(service_environment({}))
+    for other in ("up", "evaluate"):  # only the service reads them
+        assert all(p.envvar is None for p in main.get_command(None, other).params
+                   if p.name in DEVIATION_ENVVARS)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -25,23 +26,50 @@ credentials_option = click.option(
 judged_recipe_option = click.option(  # the recipe a checkpoint is judged or measured with
     "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
     help="Latent recipe of the VAE planner.")
-cadence_map_option = click.option(
-    "--cadence-map", is_flag=True,
-    help="VAE planner: drive at the swing the checkpoint's measured cadence map gives for the "
-         "commanded one (ours; `vaeloco calibrate-cadence` makes the map).")
+def vae_deviation_options(service: bool = False) -> Callable:
+    """The VAE planner's options that depart from the paper (ours, all off by default). On
+    ``vaeloco run planner`` (``service``) each also reads $VAELOCO_<NAME> (compose sets them);
+    on ``up`` and ``evaluate`` only the command line counts, so a stray variable cannot make
+    the launcher's planner differ from what it printed."""
+    from vaeloco.services.planner.recipe import DEVIATION_ENVVARS
 
-joint_lead_option = click.option(
-    "--joint-lead-s", type=click.FloatRange(0.0, 0.045), default=0.0, show_default=True,
-    help="VAE planner: track the decoded joint angles this far ahead (ours; 0.03 brings the "
-         "encoder's trot lag into 90 ± 30° at a cost, BENCHMARKS.md).")
-twist_feedback_option = click.option(
-    "--twist-feedback-per-s", type=click.FloatRange(0.0, 5.0), default=0.0, show_default=True,
-    help="VAE planner: add the integral of the commanded minus the measured base twist, times "
-         "this gain, to the decoder's action (ours; 1.0 tracks a steady twist, BENCHMARKS.md).")
-stand_option = click.option(
-    "--stand-at-zero-amplitude", is_flag=True,
-    help="VAE planner: at amplitude 0 plan all four feet in stance, whatever the contact "
-         "predictor says (ours; the time-scaled 125/256 needs it to stand, BENCHMARKS.md).")
+    def envvar(name: str) -> str | None:
+        return DEVIATION_ENVVARS[name] if service else None
+
+    def also(name: str) -> str:
+        return f"; also ${envvar(name)}" if service else ""
+
+    options = [
+        click.option(
+            "--cadence-map", is_flag=True, envvar=envvar("cadence_map"),
+            help="VAE planner: drive at the swing the checkpoint's measured cadence map gives "
+                 "for the commanded one (ours; `vaeloco calibrate-cadence` makes the map"
+                 f"{also('cadence_map')})."),
+        click.option(
+            "--joint-lead-s", type=click.FloatRange(0.0, 0.045), default=0.0, show_default=True,
+            envvar=envvar("joint_lead_s"),
+            help="VAE planner: track the decoded joint angles this far ahead (ours; 0.03 brings "
+                 "the encoder's trot lag into 90 ± 30° at a cost, BENCHMARKS.md"
+                 f"{also('joint_lead_s')})."),
+        click.option(
+            "--twist-feedback-per-s", type=click.FloatRange(0.0, 5.0), default=0.0,
+            show_default=True, envvar=envvar("twist_feedback_per_s"),
+            help="VAE planner: add the integral of the commanded minus the measured base twist, "
+                 "times this gain, to the decoder's action (ours; 1.0 tracks a steady twist, "
+                 f"BENCHMARKS.md{also('twist_feedback_per_s')})."),
+        click.option(
+            "--stand-at-zero-amplitude", is_flag=True, envvar=envvar("stand_at_zero_amplitude"),
+            help="VAE planner: at amplitude 0 plan all four feet in stance, whatever the contact "
+                 "predictor says (ours; the time-scaled 125/256 needs it to stand, BENCHMARKS.md"
+                 f"{also('stand_at_zero_amplitude')})."),
+    ]
+
+    def decorate(command: Callable) -> Callable:
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return decorate
 
 
 @click.group()
@@ -76,10 +104,7 @@ def main(log_level: str) -> None:
               show_default=True,
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
-@cadence_map_option
-@joint_lead_option
-@twist_feedback_option
-@stand_option
+@vae_deviation_options()
 @click.option("--verbose", is_flag=True, help="Show the services' standard output.")
 @click.option("--foxglove", "foxglove_port", type=click.IntRange(1, 65535), is_flag=False,
               flag_value=8765, default=None,
@@ -264,10 +289,7 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
               show_default=True, help="Which plan source.")
 @model_option
 @recipe_option
-@cadence_map_option
-@joint_lead_option
-@twist_feedback_option
-@stand_option
+@vae_deviation_options(service=True)
 @click.option("--sway-lateral", type=click.FloatRange(0.0, 0.15), default=0.0,
               help="stand: lateral sway amplitude, m.")
 @click.option("--sway-yaw", type=click.FloatRange(0.0, 0.5), default=0.0,
@@ -641,10 +663,7 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
                 required=False)
 @robot_option
 @judged_recipe_option
-@cadence_map_option
-@joint_lead_option
-@twist_feedback_option
-@stand_option
+@vae_deviation_options()
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")

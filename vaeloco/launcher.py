@@ -29,7 +29,7 @@ from pathlib import Path
 import zenoh
 
 from vaeloco.credentials import for_launch, remove, user_hint
-from vaeloco.services.planner.recipe import recipe_label
+from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, recipe_label
 from vaeloco.services.recorder.node import run_file_name
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, encode
@@ -145,6 +145,14 @@ class LaunchPlan:
         return [] if self.model_path is None else ["--model", str(self.model_path)]
 
 
+def service_environment(zenoh_env: dict[str, str]) -> dict[str, str]:
+    """This process's environment for a service, with its Zenoh settings and without the VAE
+    planner's deviation variables (the planner gets those as options, or not at all)."""
+    env = {name: value for name, value in os.environ.items()
+           if name not in DEVIATION_ENVVARS.values()}
+    return env | zenoh_env
+
+
 class Launcher:
     def __init__(self, plan: LaunchPlan, port: int, verbose: bool = False) -> None:
         self.plan = plan
@@ -154,7 +162,7 @@ class Launcher:
         self.processes: list[tuple[str, subprocess.Popen]] = []
         self.commands: dict[str, list[str]] = {}  # each service's command line, to restart it
         self.keys = Keys(plan.robot)
-        self._env = os.environ | ZenohSettings(connect=(self.endpoint,)).as_env()
+        self._env = service_environment(ZenohSettings(connect=(self.endpoint,)).as_env())
         self.credentials: Path | None = None  # what the router checks, once running
         self._temporary_credentials = False
 
@@ -168,7 +176,7 @@ class Launcher:
         if self.plan.access_control:
             self.credentials, self._temporary_credentials = for_launch(self.plan.credentials,
                                                                        self.endpoint)
-            self._env = os.environ | self.client_settings(USER).as_env()
+            self._env = service_environment(self.client_settings(USER).as_env())
 
     def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
         stdout = None if self.verbose else subprocess.DEVNULL

@@ -3,6 +3,15 @@ and results (no dependency: the launcher prints it before any service starts).""
 
 from __future__ import annotations
 
+# What ``vaeloco run planner`` also reads each deviation from (compose sets them); the launcher
+# keeps them out of its services' environment, so only its command lines count.
+DEVIATION_ENVVARS = {
+    "cadence_map": "VAELOCO_CADENCE_MAP",
+    "joint_lead_s": "VAELOCO_JOINT_LEAD_S",
+    "twist_feedback_per_s": "VAELOCO_TWIST_FEEDBACK_PER_S",
+    "stand_at_zero_amplitude": "VAELOCO_STAND_AT_ZERO_AMPLITUDE",
+}
+
 
 def recipe_label(recipe: str, cadence_map: bool = False, joint_lead_s: float = 0.0,
                  twist_feedback_per_s: float = 0.0, stand_at_zero_amplitude: bool = False) -> str:
