@@ -202,7 +202,7 @@ class PlannerLatent(Message):
     """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
 
     SCHEMA: ClassVar[str] = "vaeloco.PlannerLatent"
-    VERSION: ClassVar[int] = 3  # 2: recipe and z_encoded; 3: action
+    VERSION: ClassVar[int] = 4  # 2: recipe and z_encoded; 3: action; 4: drive_swing_s
     k: int = _int()
     seq: int = _int()
     drive: float = _float()  # drive signal value A sin^3(phi) written into z[drive_dim]
@@ -215,6 +215,8 @@ class PlannerLatent(Message):
     # the decoder's action (vx, vy, wz; m/s, rad/s): the commanded twist, plus the twist
     # feedback's correction when that option is on
     action: np.ndarray = _array(3)
+    # the swing the drive ran at [s]: the commanded one, or the cadence map's for it (ours)
+    drive_swing_s: float = _float(0.0)
 
 
 # The contract's bounds: what a push may say. What the sim accepts without a fall test is far

@@ -149,6 +149,7 @@ class VaePlanner:
         self.last_z_written: np.ndarray | None = None  # after writing, before the low-pass
         self.last_drive = 0.0
         self.last_action = np.zeros(3)  # the decoder's action of the last plan (vx, vy, wz)
+        self.last_drive_swing_s = 0.0  # the swing the drive ran at in the last plan [s]
         self.twist_correction = np.zeros(3)  # added to the commanded (vx, vy, wz): the feedback
         self._fit: HorizonFit | None = None
 
@@ -164,6 +165,7 @@ class VaePlanner:
         self.last_z = self.last_z_encoded = self.last_z_written = None
         self.last_drive = 0.0
         self.last_action = np.zeros(3)
+        self.last_drive_swing_s = 0.0
         self.twist_correction = np.zeros(3)
 
     @property
@@ -182,7 +184,8 @@ class VaePlanner:
                              trot_dim=-1 if self.latent.trot_dim is None else self.latent.trot_dim,
                              recipe=self.config.recipe,
                              z_encoded=np.asarray(self.last_z_encoded, dtype=float),
-                             action=np.asarray(self.last_action, dtype=float))
+                             action=np.asarray(self.last_action, dtype=float),
+                             drive_swing_s=float(self.last_drive_swing_s))
 
     def observe(self, state: RobotState) -> None:
         """Add a state to the encoder's 400 Hz buffer (a state already seen is ignored)."""
@@ -208,7 +211,7 @@ class VaePlanner:
                                                   MAX_CATCH_UP_TICKS)
         self._planned_k = state.k
         mu, _ = self.model.encode_raw(self.features.window())
-        swing_s = self.drive_swing_s(gait.swing_s)
+        swing_s = self.last_drive_swing_s = self.drive_swing_s(gait.swing_s)
         for _ in range(ticks):
             phase_rad = self.drive.phase_unwrapped_rad  # the phase of this tick's drive value
             drive = self.drive.step(swing_s, gait.stance_s, gait.amplitude)

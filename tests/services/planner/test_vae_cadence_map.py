@@ -15,11 +15,19 @@ from vaeloco.loops import vae_loop
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.cadence_map import CadenceMap, cadence_map_path
 from vaeloco.shared.clock import TICK_S
+from vaeloco.shared.messages import PlannerLatent, decode, encode
 from vaeloco.shared.model_paths import DEFAULT_MODEL, file_sha256
 
 
 def measured_swing_s(config: VaePlannerConfig, swing_s: float,
                      drive_override_s: float | None = None) -> float:
+    return measured_and_drive_swing_s(config, swing_s, drive_override_s)[0]
+
+
+def measured_and_drive_swing_s(config: VaePlannerConfig, swing_s: float,
+                               drive_override_s: float | None = None) -> tuple[float, float]:
+    """The robot's median swing over the last 3 of 6 s, and the drive's swing as the
+    planner/latent message of the last plan says it."""
     loop = vae_loop("anymal_b", planner_config=config)
     loop.planner.drive_swing_override_s = drive_override_s
     loop.request(amplitude=loop.planner.latent.drive_amplitude, swing_s=swing_s)
@@ -29,7 +37,9 @@ def measured_swing_s(config: VaePlannerConfig, swing_s: float,
         if k * TICK_S >= 3.0:
             contact.append(np.asarray(tick.next_state.contact, dtype=float))
     assert loop.fall_reason() is None
-    return float(np.median(gait_metrics.swing_durations_s(np.asarray(contact), TICK_S)))
+    latent = decode(encode(loop.planner.latent_message(seq=1)), PlannerLatent)
+    return (float(np.median(gait_metrics.swing_durations_s(np.asarray(contact), TICK_S))),
+            latent.drive_swing_s)
 
 
 def test_the_planner_drives_at_the_maps_swing(tmp_path) -> None:
@@ -39,9 +49,12 @@ def test_the_planner_drives_at_the_maps_swing(tmp_path) -> None:
     cadence_map_path(model, "quadrature").write_text(
         json.dumps(halving.to_json("quadrature", file_sha256(model))))
     mapped = VaePlannerConfig(model_path=model, recipe="quadrature", cadence_map=True)
-    assert measured_swing_s(mapped, 0.5) == pytest.approx(0.25, rel=0.15)
+    measured, drive = measured_and_drive_swing_s(mapped, 0.5)
+    assert measured == pytest.approx(0.25, rel=0.15)
+    assert drive == pytest.approx(0.25)  # what the log carries: the map's drive swing
     plain = VaePlannerConfig(model_path=model, recipe="quadrature")
-    assert measured_swing_s(plain, 0.5) == pytest.approx(0.5, rel=0.15)
+    measured, drive = measured_and_drive_swing_s(plain, 0.5)
+    assert measured == pytest.approx(0.5, rel=0.15) and drive == pytest.approx(0.5)
 
 
 def test_without_a_map_the_planner_refuses_to_start(tmp_path) -> None:

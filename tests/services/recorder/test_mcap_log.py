@@ -150,7 +150,7 @@ def test_states_load_back_as_episode_arrays(tmp_path):
 def planner_latent(k: int, recipe: str) -> bytes:
     return encode(PlannerLatent(k=k, seq=k, drive=0.5, z=np.zeros(6), drive_dim=1, trot_dim=3,
                                 recipe=recipe, z_encoded=np.full(6, 0.1),
-                                action=np.array([0.3, 0.0, 0.1])))
+                                action=np.array([0.3, 0.0, 0.1]), drive_swing_s=0.25))
 
 
 def test_the_planners_recipe_is_a_metadata_record(tmp_path):
