@@ -55,6 +55,7 @@ class SimNode:
         keys = runtime.keys
         self._state_pub = runtime.publisher(keys.state, express=True)
         self._clock_pub = runtime.publisher(keys.clock, express=True)
+        self._last_clock: Clock | None = None  # what a lockstep resend repeats
         self._lock = threading.Condition()
         self._command: JointCommand | None = None
         self._pending: list[Push | Reset] = []
@@ -95,11 +96,17 @@ class SimNode:
             self._lock.notify_all()
 
     # ------------------------------------------------------------------ loop thread
-    def _publish(self, state: RobotState) -> None:
-        """State k, then (every ``CLOCK_TICKS``) the robot clock at k."""
+    def _publish(self, state: RobotState, again: bool = False) -> None:
+        """State k, then (every ``CLOCK_TICKS``) the robot clock at k. ``again`` (a lockstep
+        resend) repeats the last clock too: a participant on the clock that lost it (matched
+        late at start-up) would otherwise wait for the next one, which never comes while the
+        sim waits for it."""
         self._state_pub.put(state)
         if is_clock_tick(state.k):
-            self._clock_pub.put(Clock(k=state.k, t=state.t))
+            self._last_clock = Clock(k=state.k, t=state.t)
+            self._clock_pub.put(self._last_clock)
+        elif again and self._last_clock is not None:
+            self._clock_pub.put(self._last_clock)
 
     def _take_inputs(self) -> None:
         with self._lock:
@@ -141,7 +148,7 @@ class SimNode:
                 if time.monotonic() > deadline:
                     resends += 1
                     deadline = time.monotonic() + self.config.lockstep_timeout_s
-                    self._publish(self.core.state)
+                    self._publish(self.core.state, again=True)
                     if resends == 1:
                         waiting_for = (["wbc"] if self._command is None or self._command.k < k
                                        else []) + (self._barrier.behind(k) if self._barrier
