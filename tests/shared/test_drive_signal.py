@@ -94,7 +94,8 @@ gait = st.tuples(st.floats(0.1, 0.6), st.floats(0.0, 0.4), st.floats(0.0, 3.0),
 def test_phase_monotone_continuous_exact_holds_under_changes(changes) -> None:
     """Parameters change at arbitrary ticks (mid-swing, mid-hold): the phase never goes back,
     never jumps by more than the step, every hold of a fixed stance lasts exactly
-    round(stance_s 400) ticks, every swing at a fixed swing_s lasts swing_s 400 ticks (+1)."""
+    round(stance_s 400) ticks, every swing at a fixed swing_s lasts swing_s 400 ticks (+1; with
+    a stance of 0 ticks consecutive swings make one run of whole swings)."""
     signal = DriveSignal()
     params, phases, holding = [], [], []
     for swing_s, stance_s, amplitude, ticks in changes:
@@ -118,7 +119,9 @@ def test_phase_monotone_continuous_exact_holds_under_changes(changes) -> None:
             swing_s, stance_s = seg[0]
             if flag:
                 n = swing_ticks(swing_s)
-                assert math.floor(n) <= length <= math.ceil(n) + 1
+                # a stance of 0 ticks holds nowhere: the run spans that many whole swings
+                swings = max(1, round(length / n)) if hold_ticks(stance_s) == 0 else 1
+                assert math.floor(swings * n) <= length <= math.ceil(swings * n) + swings
             else:
                 assert length == hold_ticks(stance_s)
                 assert all(holding[i:i + length])
