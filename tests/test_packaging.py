@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import venv
@@ -69,11 +70,25 @@ def fresh_env(wheel: Path, tmp_path_factory) -> Path:
 
 
 def run_installed(env_dir: Path, cwd: Path, *args: str, timeout_s: float = 240) -> str:
+    """Run the installed CLI; past ``timeout_s`` it is asked to stop (SIGTERM: a launcher stops
+    the services it started) before the test fails, so nothing it started outlives the test."""
     vaeloco = [str(env_dir / "bin" / "python"), "-m", "vaeloco.cli", *args]
-    result = subprocess.run(vaeloco, cwd=cwd, capture_output=True, text=True, timeout=timeout_s,
+    proc = subprocess.Popen(vaeloco, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True,
                             env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
-    return result.stdout + result.stderr
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            stdout, stderr = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+        pytest.fail(f"{' '.join(args)} did not end in {timeout_s:g} s:\n{stdout[-2000:]}"
+                    f"{stderr[-3000:]}")
+    assert proc.returncode == 0, stdout[-2000:] + stderr[-3000:]
+    return stdout + stderr
 
 
 def test_installed_wheel_loads_its_own_files(fresh_env: Path, tmp_path: Path) -> None:
