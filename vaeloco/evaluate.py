@@ -346,10 +346,10 @@ def evaluate(model_path: Path = DEFAULT_MODEL, config: EvaluationConfig | None =
               lambda: stand_and_resume_row(model_path, config)),
              ("mid-swing change", "mid_swing_change", lambda: mid_swing_row(model_path, config)),
              ("vx", "vx", lambda: twist_row(model_path, config, "vx")),
-             ("wz", "wz", lambda: twist_row(model_path, config, "wz")),
-             ("swing height", "swing_height", lambda: swing_height_row(model_path, config))]
-    if config.swing_height_fraction is None:
-        jobs.pop()
+             ("wz", "wz", lambda: twist_row(model_path, config, "wz"))]
+    if config.swing_height_fraction is not None:
+        jobs.append(("swing height", "swing_height",
+                     lambda: swing_height_row(model_path, config)))
     rows: dict[str, Any] = {"swings": []}
     bar = tqdm(jobs, desc=f"evaluate ({recipe_label(asdict(config))})", disable=not progress)
     for label, key, job in bar:
