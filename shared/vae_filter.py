@@ -2,12 +2,27 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy import signal
 
 from vaeloco.shared.clock import CONTROL_RATE_HZ
 
 CUTOFF_HZ = 10.0  # §IV-C
+
+
+def butterworth2(cutoff_hz: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of the digital 2nd-order Butterworth low-pass (bilinear transform, cut-off
+    pre-warped): what ``scipy.signal.butter(2, cutoff_hz, fs=rate_hz)`` gives, without importing
+    scipy.signal (a second of start-up for every planner process)."""
+    if not 0.0 < cutoff_hz < rate_hz / 2.0:
+        raise ValueError(f"cut-off {cutoff_hz} Hz must lie in (0, {rate_hz / 2.0}) Hz")
+    k = math.tan(math.pi * cutoff_hz / rate_hz)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    b0 = k * k * norm
+    b = np.array([b0, 2.0 * b0, b0])
+    a = np.array([1.0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm])
+    return b, a
 
 
 class LatentLowPass:
@@ -15,9 +30,10 @@ class LatentLowPass:
 
     def __init__(self, dims: int, cutoff_hz: float = CUTOFF_HZ,
                  rate_hz: float = CONTROL_RATE_HZ) -> None:
-        b, a = signal.butter(2, cutoff_hz, fs=rate_hz)
+        b, a = butterworth2(cutoff_hz, rate_hz)
         self.b, self.a = b, a
-        self._zi_unit = signal.lfilter_zi(b, a)  # steady state for a unit input
+        # the state at rest on a unit input (unit DC gain: the output is the input)
+        self._zi_unit = np.array([1.0 - b[0], b[2] - a[2]])
         self._state = np.zeros((2, dims))
         self._started = False
 

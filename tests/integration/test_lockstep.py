@@ -64,7 +64,7 @@ def test_lockstep_sim_waits_for_each_command_and_repeats_exactly():
 
 
 DEMO_S = 9.0  # the push scenario: trot from 1 s, 250 ms swing at 3 s, the push at 6 s
-BUSY_LOOPS = 2
+BUSY_LOOPS = 1  # beside the suite's other worker: both cores busy
 
 
 def record_demo(credentials: Path, busy_loops: int = 0) -> dict[str, list[bytes]]:
@@ -121,7 +121,7 @@ def test_two_lockstep_demos_are_bit_identical_even_on_a_loaded_machine(tmp_path)
     lateral_mps = np.array([s.base_twist_base[1] for s in states])
     assert (np.abs(lateral_mps[PUSH_TICK:PUSH_TICK + 400]).max()
             > 2 * np.abs(lateral_mps[:PUSH_TICK]).max())
-    # every byte the same in the second run, made beside two busy loops: what steered it (the
+    # every byte the same in the second run, made beside a busy loop: what steered it (the
     # gait stream, the push) and every state, through the gait changes and the push
     for key in (keys.gait, keys.push, keys.override):
         assert quiet[key] == loaded[key], f"{key} differs between the runs"

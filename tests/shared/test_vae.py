@@ -166,3 +166,27 @@ def test_latent_low_pass_is_a_10hz_butterworth() -> None:
     z = np.array([1.0, -2.0, 0.5])
     np.testing.assert_allclose(lp.step(z), z)  # starts at rest on its first input
     np.testing.assert_allclose(lp.step(z), z)
+
+
+@pytest.mark.parametrize(("cutoff_hz", "rate_hz"), [(10.0, 400.0), (3.0, 200.0), (90.0, 200.0)])
+def test_the_closed_form_butterworth_is_scipys(cutoff_hz: float, rate_hz: float) -> None:
+    from scipy import signal
+
+    from vaeloco.shared.vae_filter import LatentLowPass, butterworth2
+
+    b, a = butterworth2(cutoff_hz, rate_hz)
+    b_ref, a_ref = signal.butter(2, cutoff_hz, fs=rate_hz)
+    np.testing.assert_allclose(b, b_ref, rtol=1e-12)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-15)
+    x = np.random.default_rng(0).standard_normal(500) + 2.0
+    lp = LatentLowPass(1, cutoff_hz, rate_hz)
+    ours = np.array([lp.step(np.array([v]))[0] for v in x])
+    zi = signal.lfilter_zi(b_ref, a_ref) * x[0]  # scipy started at rest on the first input
+    np.testing.assert_allclose(ours, signal.lfilter(b_ref, a_ref, x, zi=zi)[0], rtol=1e-10)
+
+
+def test_a_cutoff_at_or_above_nyquist_is_refused() -> None:
+    from vaeloco.shared.vae_filter import butterworth2
+
+    with pytest.raises(ValueError, match="cut-off"):
+        butterworth2(200.0, 400.0)

@@ -2,8 +2,8 @@
 
 Every number is measured from the sim's RobotState stream (contact flags from the foot forces,
 foot positions, base twist), never from the planner. The twist is resampled every 5 s uniformly
-from COMMAND_RANGES. ANYmal B walks 60 s at the dataset's gait (12 commands), the fast trot and
-ANYmal C 30 s each (6 commands): 2 min of lockstep on one core (the dataset's generation walks
+from COMMAND_RANGES. ANYmal B at the dataset's gait, the fast trot and ANYmal C walk 30 s each
+(6 commands): 1.5 min of lockstep in two worker processes (the dataset's generation walks
 the expert for an hour on every regeneration, and its card lists any fall).
 """
 
@@ -74,13 +74,13 @@ def run(robot: str, seconds: float, seed: int, swing_s: float = 0.5, stance_s: f
     return Run(robot, config, recorder.episode(), fell)
 
 
-WALK_B_S = 60.0  # long enough for a slow drift or a rare stumble to show
+WALK_B_S = 30.0  # six commands; an hour of it is walked in every dataset generation
 WALK_B_FAST_S = 30.0
 WALK_C_S = 30.0
 
 
 # The three walks are independent: they run side by side in two worker processes (the suite
-# itself uses one core), each exactly as it would alone.
+# runs on two workers beside them), each exactly as it would alone.
 WALKS = {"walk_b": (("anymal_b", WALK_B_S, 7), {}),
          "walk_b_fast": (("anymal_b", WALK_B_FAST_S, 8), {"swing_s": 0.3, "stance_s": 0.05}),
          "walk_c": (("anymal_c", WALK_C_S, 9), {})}

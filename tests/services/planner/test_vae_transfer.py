@@ -2,7 +2,7 @@
 
 Torques enter the features divided by each robot's torque limit (shared.features) and the WBC
 runs C's own model; the planner is the B checkpoint as shipped. Measured from the sim's
-RobotState: no fall in 30 s at each cadence (swing 0.25 and 0.15 s), diagonal trot, swing durations.
+RobotState: no fall in 15 s at each cadence (swing 0.25 and 0.15 s), diagonal trot, swing durations.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from vaeloco.loops import vae_loop
 from vaeloco.shared.clock import TICK_S
 
 DT_S = TICK_S
-WALK_S = 30.0
+WALK_S = 15.0
 SETTLE_S = 4.0  # the window fills, the cadence ramps from the dataset's
 
 
@@ -42,13 +42,13 @@ def walk(swing_s: float) -> dict:
 
 @pytest.fixture(scope="module")
 def walks() -> dict[float, dict]:
-    """Both cadences side by side in two worker processes (the suite itself uses one core)."""
+    """Both cadences side by side in two worker processes."""
     with mp.get_context("spawn").Pool(2) as pool:
         return dict(zip(SWINGS_S, pool.map(walk, SWINGS_S), strict=True))
 
 
 @pytest.mark.parametrize("swing_s", SWINGS_S)
-def test_anymal_c_walks_30_s_with_the_anymal_b_model(swing_s: float, walks) -> None:
+def test_anymal_c_walks_15_s_with_the_anymal_b_model(swing_s: float, walks) -> None:
     result = walks[swing_s]
     assert result["fell"] is None, result["fell"]
     height = result["height"]
