@@ -83,6 +83,26 @@ def swing_sign(contact: np.ndarray) -> np.ndarray:
     return a_swing.astype(float) - b_swing.astype(float)
 
 
+def gait_cycle(contact: np.ndarray, rate_hz: float = CONTROL_RATE_HZ) -> tuple[slice, float]:
+    """The steady trot's whole gait cycles (first to last LF swing onset) and the gait frequency
+    [Hz], one over the mean time between LF swing onsets; contact (T, 4)."""
+    onsets = [a for a, _ in segments(contact[:, 0] < 0.5) if a > 0]
+    if len(onsets) < 2:
+        raise ValueError("need at least two LF swings to find the gait frequency")
+    return slice(onsets[0], onsets[-1]), rate_hz / float(np.mean(np.diff(onsets)))
+
+
+def fourier_at(values: np.ndarray, freq_hz: float, rate_hz: float = CONTROL_RATE_HZ) -> np.ndarray:
+    """Each column's complex amplitude at ``freq_hz`` (mean removed): |c| the amplitude of its
+    oscillation, angle(c) its phase; values (T,) or (T, n) sampled at ``rate_hz``."""
+    x = np.asarray(values, dtype=float)
+    t_s = np.arange(x.shape[0]) / rate_hz
+    basis = np.exp(-2j * np.pi * freq_hz * t_s)
+    if x.ndim == 1:
+        return 2.0 * ((x - x.mean()) * basis).mean()
+    return 2.0 * ((x - x.mean(axis=0)) * basis[:, None]).mean(axis=0)
+
+
 def segments(mask: np.ndarray) -> list[tuple[int, int]]:
     """[start, end) runs of True in a boolean array."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
@@ -108,15 +128,8 @@ def find_latent_dims(mu: np.ndarray, logvar: np.ndarray, contact: np.ndarray,
         drive = int(active[np.argmax(np.abs(swing_corr[active]))])
     else:
         raise ValueError(f"criterion must be 'contact' or 'variance', not {criterion!r}")
-    onsets = [a for a, _ in segments(contact[:, 0] < 0.5) if a > 0]
-    if len(onsets) < 2:
-        raise ValueError("need at least two LF swings to find the gait frequency")
-    steady = slice(onsets[0], onsets[-1])  # whole gait cycles of the steady trot
-    cycle_ticks = float(np.mean(np.diff(onsets)))
-    freq_hz = rate_hz / cycle_ticks
-    t_s = np.arange(mu.shape[0])[steady] / rate_hz
-    centred = mu[steady] - mu[steady].mean(axis=0)
-    coeff = 2.0 * (centred * np.exp(-2j * np.pi * freq_hz * t_s)[:, None]).mean(axis=0)
+    steady, freq_hz = gait_cycle(contact, rate_hz)  # whole gait cycles of the steady trot
+    coeff = fourier_at(mu[steady], freq_hz, rate_hz)
     amplitude = np.abs(coeff)
     lag = np.angle(coeff * np.conj(coeff[drive]))  # phase of each dim relative to d
     others = np.array([j for j in (active if active.size > 1 else range(mu.shape[1]))

@@ -958,6 +958,33 @@ def model_curve_command(run_dirs: tuple[Path, ...], out: Path) -> None:
     click.echo(f"plot: {plot_curves(list(run_dirs), out)}")
 
 
+@model.command("lags")
+@click.argument("model_path", metavar="MODEL",
+                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              required=True, help="Expert dataset (episode_*.npz), e.g. the checkpoint's own.")
+@click.option("--episodes-per-cadence", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for data_lags.json and data_lags.md (default: print only).")
+def model_lags_command(model_path: Path, data: Path, episodes_per_cadence: int,
+                       out: Path | None) -> None:
+    """The encoder's trot dim against its drive dim on the expert's own data, per cadence: the
+    open-loop yardstick of `vaeloco evaluate`'s trot lag."""
+    from vaeloco.data_lags import DataLagConfig, data_lags, markdown
+
+    try:
+        result = data_lags(model_path, data, DataLagConfig(episodes_per_cadence))
+    except (ValueError, FileNotFoundError) as exc:
+        raise click.ClickException(str(exc)) from None
+    text = markdown(result)
+    click.echo(text)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "data_lags.json").write_text(json.dumps(result, indent=2) + "\n")
+        (out / "data_lags.md").write_text(text)
+        click.echo(f"written: {out / 'data_lags.json'}, {out / 'data_lags.md'}")
+
+
 @main.group()
 def gait() -> None:
     """Set or read the gait parameters through the operator."""

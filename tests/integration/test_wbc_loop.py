@@ -113,11 +113,13 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(2 * np.arccos(np.clip(abs(np.dot(a, b)), -1.0, 1.0)))
 
 
+# The same behaviours for 10 s, in one process: tests/services/wbc/test_closed_loop.py. Here the
+# three services are processes over Zenoh, for as long as it takes to show the same.
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
-def test_stands_10_s_on_height_and_level(robot):
-    stream = run_loop(robot, duration_s=11.0)
+def test_stands_5_s_on_height_and_level(robot):
+    stream = run_loop(robot, duration_s=6.0)
     states, _ = stream.arrays(t_from_s=1.0)
-    assert states[-1].t > 10.9 and len(states) >= 0.99 * 10 * 400
+    assert states[-1].t > 5.9 and len(states) >= 0.99 * 5 * 400
     target_m = get_robot(robot).base_height_stand_m - STAND_SAG_M
     height_err = np.array([abs(s.base_pos_world[2] - target_m) for s in states])
     tilt = np.array([tilt_and_yaw(s.base_quat_world)[0] for s in states])
@@ -129,7 +131,7 @@ def test_stands_10_s_on_height_and_level(robot):
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
 def test_sways_5_cm_and_10_degrees_at_half_a_hertz(robot):
     stream = run_loop(robot, "--sway-lateral", "0.05", "--sway-yaw", f"{10 * DEG}",
-                      "--sway-hz", "0.5", duration_s=10.0)
+                      "--sway-hz", "0.5", duration_s=6.0)
     states, refs = stream.arrays(t_from_s=2.0)
     pos_err = np.array([s.base_pos_world[:2] - r[:2] for s, r in zip(states, refs, strict=True)])
     rot_err = np.array([quat_angle(s.base_quat_world, r[3:]) for s, r in
