@@ -10,6 +10,7 @@ from click.testing import CliRunner
 
 from vaeloco import launcher
 from vaeloco.cli import main
+from vaeloco.services.planner.recipe import Deviations
 from vaeloco.shared.model_paths import ORIGINAL_MODEL
 
 MODEL = ORIGINAL_MODEL  # any checkpoint other than the default
@@ -51,11 +52,8 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
 
     monkeypatch.setattr(monitor_node, "main", lambda robot, config: seen.update(monitor=config))
     monkeypatch.setattr(planner_node, "main",
-                        lambda robot, mode, stand, model_path, recipe, cadence_map,
-                        joint_lead_s, twist_feedback_per_s, stand_at_zero_amplitude: seen.update(
-                            planner=model_path, cadence_map=cadence_map,
-                            joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s,
-                            stand_at_zero_amplitude=stand_at_zero_amplitude))
+                        lambda robot, mode, stand, model_path, recipe, deviations: seen.update(
+                            planner=model_path, deviations=deviations))
     runner = CliRunner()
     for argv in (["run", "monitor", "--model", str(MODEL)],
                  ["run", "planner", "--planner-mode", "vae", "--model", str(MODEL),
@@ -64,8 +62,9 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
         result = runner.invoke(main, argv)
         assert result.exit_code == 0, result.output
     assert Path(seen["monitor"].model_path) == MODEL
-    assert Path(seen["planner"]) == MODEL and seen["joint_lead_s"] == 0.03
-    assert seen["twist_feedback_per_s"] == 1.0 and seen["stand_at_zero_amplitude"] is True
+    assert Path(seen["planner"]) == MODEL
+    assert seen["deviations"] == Deviations(joint_lead_s=0.03, twist_feedback_per_s=1.0,
+                                            stand_at_zero_amplitude=True)
     refused = runner.invoke(main, ["run", "planner", "--planner-mode", "vae",
                                    "--joint-lead-s", "0.2"])
     assert refused.exit_code == 2 and "--joint-lead-s" in refused.output

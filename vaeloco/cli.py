@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
 
+from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, Deviations
 from vaeloco.services.scenario.core import SCENARIOS
 from vaeloco.shared.messages import LATENT_RECIPES
 from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
@@ -27,11 +31,11 @@ judged_recipe_option = click.option(  # the recipe a checkpoint is judged or mea
     "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
     help="Latent recipe of the VAE planner.")
 def vae_deviation_options(service: bool = False) -> Callable:
-    """The VAE planner's options that depart from the paper (ours, all off by default). On
-    ``vaeloco run planner`` (``service``) each also reads $VAELOCO_<NAME> (compose sets them);
-    on ``up`` and ``evaluate`` only the command line counts, so a stray variable cannot make
-    the launcher's planner differ from what it printed."""
-    from vaeloco.services.planner.recipe import DEVIATION_ENVVARS
+    """The VAE planner's options that depart from the paper (ours, all off by default), handed
+    to the command as one ``deviations`` (:class:`Deviations`). On ``vaeloco run planner``
+    (``service``) each also reads $VAELOCO_<NAME> (compose sets them); on ``up`` and
+    ``evaluate`` only the command line counts, so a stray variable cannot make the launcher's
+    planner differ from what it printed."""
 
     def envvar(name: str) -> str | None:
         return DEVIATION_ENVVARS[name] if service else None
@@ -65,9 +69,14 @@ def vae_deviation_options(service: bool = False) -> Callable:
     ]
 
     def decorate(command: Callable) -> Callable:
+        @functools.wraps(command)
+        def with_deviations(**kwargs: Any) -> Any:
+            chosen = {f.name: kwargs.pop(f.name) for f in dataclasses.fields(Deviations)}
+            return command(deviations=Deviations(**chosen), **kwargs)
+
         for option in reversed(options):
-            command = option(command)
-        return command
+            with_deviations = option(with_deviations)
+        return with_deviations
 
     return decorate
 
@@ -121,9 +130,7 @@ def main(log_level: str) -> None:
                    "(default: the sim's 20 s).")
 def up(robot: str, duration: float | None, record_dir: Path | None, port: int, lockstep: bool,
        planner: str, scenario: str | None, model_path: Path | None, monitor_respond: bool,
-       recipe: str, cadence_map: bool, joint_lead_s: float, twist_feedback_per_s: float,
-       stand_at_zero_amplitude: bool, verbose: bool,
-       foxglove_port: int | None,
+       recipe: str, deviations: Deviations, verbose: bool, foxglove_port: int | None,
        credentials: Path | None, no_access_control: bool, drive_hold_s: float | None) -> None:
     """Start a router and every service as its own process, run, stop, print the MCAP path.
 
@@ -141,16 +148,14 @@ def up(robot: str, duration: float | None, record_dir: Path | None, port: int, l
     if planner == "vae":
         from vaeloco.shared.model_paths import DEFAULT_MODEL
 
-        _check_cadence_map(model_path or DEFAULT_MODEL, recipe, cadence_map)
+        _check_cadence_map(model_path or DEFAULT_MODEL, recipe, deviations.cadence_map)
     try:
         launch(robot, duration, record_dir, port, lockstep=lockstep,
                planner=None if planner == "none" else planner,
                scenario=None if scenario == "none" else scenario, model_path=model_path,
                monitor_respond=monitor_respond, recipe=recipe, verbose=verbose,
                foxglove_port=foxglove_port, access_control=not no_access_control,
-               credentials=credentials, drive_hold_s=drive_hold_s, cadence_map=cadence_map,
-               joint_lead_s=joint_lead_s, twist_feedback_per_s=twist_feedback_per_s,
-               stand_at_zero_amplitude=stand_at_zero_amplitude)
+               credentials=credentials, drive_hold_s=drive_hold_s, deviations=deviations)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
 
@@ -300,9 +305,7 @@ def run_sim(robot: str, zenoh_mode: str | None, connect: str | None, listen: str
               help="stand: stand on three legs, lifting this foot 10 cm.")
 def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
                 credentials: Path | None, planner_mode: str, model_path: Path | None,
-                recipe: str, cadence_map: bool, joint_lead_s: float,
-                twist_feedback_per_s: float, stand_at_zero_amplitude: bool,
-                sway_lateral: float, sway_yaw: float,
+                recipe: str, deviations: Deviations, sway_lateral: float, sway_yaw: float,
                 sway_hz: float, lift_leg: str | None) -> None:
     """The plan source (stand, expert or VAE): planner/plan (and planner/latent) out."""
     _service_environment("planner", zenoh_mode, connect, listen, credentials)
@@ -312,9 +315,7 @@ def run_planner(robot: str, zenoh_mode: str | None, connect: str | None, listen:
     planner_main(robot, planner_mode, StandPlannerConfig(
         sway_lateral_m=sway_lateral, sway_yaw_rad=sway_yaw, sway_frequency_hz=sway_hz,
         lift_leg=lift_leg), model_path=None if model_path is None else str(model_path),
-        recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s,
-        twist_feedback_per_s=twist_feedback_per_s,
-        stand_at_zero_amplitude=stand_at_zero_amplitude)
+        recipe=recipe, deviations=deviations)
 
 
 @run.command("wbc")
@@ -667,25 +668,20 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")
-def evaluate_command(model_path: Path | None, robot: str, recipe: str, cadence_map: bool,
-                     joint_lead_s: float, twist_feedback_per_s: float,
-                     stand_at_zero_amplitude: bool, quick: bool, out_dir: Path | None) -> None:
+def evaluate_command(model_path: Path | None, robot: str, recipe: str, deviations: Deviations,
+                     quick: bool, out_dir: Path | None) -> None:
     """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
     walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
     from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
     from vaeloco.shared.model_paths import DEFAULT_MODEL
 
     model_path = model_path or DEFAULT_MODEL
-    _check_cadence_map(model_path, recipe, cadence_map)
+    _check_cadence_map(model_path, recipe, deviations.cadence_map)
     config = (EvaluationConfig.quick if quick else EvaluationConfig)(
-        robot=robot, recipe=recipe, cadence_map=cadence_map, joint_lead_s=joint_lead_s,
-        twist_feedback_per_s=twist_feedback_per_s, stand_at_zero_amplitude=stand_at_zero_amplitude)
+        robot=robot, recipe=recipe, **deviations.as_dict())
     result = evaluate(model_path, config)
-    suffix = ("_cadence" if cadence_map else "") + (
-        f"_lead{1e3 * joint_lead_s:.0f}ms" if joint_lead_s > 0.0 else "") + (
-        f"_twist{twist_feedback_per_s:g}" if twist_feedback_per_s > 0.0 else "") + (
-        "_stand0" if stand_at_zero_amplitude else "")
-    out_dir = out_dir or Path("runs") / "evaluate" / f"{model_path.parent.name}_{recipe}{suffix}"
+    out_dir = out_dir or (Path("runs") / "evaluate"
+                          / f"{model_path.parent.name}_{recipe}{deviations.folder_suffix()}")
     path = write_evaluation(result, out_dir)
     click.echo(markdown(result))
     click.echo(f"written: {path} (+ .md, .png)")

@@ -41,7 +41,7 @@ from tqdm import tqdm
 
 from vaeloco import gait_metrics
 from vaeloco.loops import vae_loop
-from vaeloco.services.planner.recipe import recipe_label as planner_recipe_label
+from vaeloco.services.planner.recipe import Deviations
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.geometry import feet_world
@@ -73,6 +73,11 @@ class EvaluationConfig:
     swing_height_fraction: float | None = 0.8
     swings_s_fast: tuple[float, ...] = (0.125,)  # stance 0 here too: the paper's fastest (§V-E)
     seed: int = 0
+
+    @property
+    def deviations(self) -> Deviations:
+        """The planner's departures from the paper this evaluation runs with."""
+        return Deviations.from_mapping(asdict(self))
 
     @classmethod
     def quick(cls, **overrides: Any) -> EvaluationConfig:
@@ -114,10 +119,7 @@ class Run:
 
     def __init__(self, model_path: Path, config: EvaluationConfig) -> None:
         planner_config = VaePlannerConfig(model_path=Path(model_path), recipe=config.recipe,
-                                          cadence_map=config.cadence_map,
-                                          joint_lead_s=config.joint_lead_s,
-                                          twist_feedback_per_s=config.twist_feedback_per_s,
-                                          stand_at_zero_amplitude=config.stand_at_zero_amplitude)
+                                          **config.deviations.as_dict())
         self.loop = vae_loop(config.robot, seed=config.seed, planner_config=planner_config)
         self.latent = self.loop.planner.latent
         self.amplitude = float(self.latent.drive_amplitude)
@@ -395,9 +397,7 @@ def _fmt(value: Any, digits: int = 3) -> str:
 def recipe_label(config: dict[str, Any]) -> str:
     """The recipe of an evaluation's config, as results name it (``paper + cadence map``, ...);
     options an older evaluation did not have count as off."""
-    return planner_recipe_label(
-        config["recipe"], config.get("cadence_map", False), config.get("joint_lead_s", 0.0),
-        config.get("twist_feedback_per_s", 0.0), config.get("stand_at_zero_amplitude", False))
+    return Deviations.from_mapping(config).label(config["recipe"])
 
 
 def markdown(result: dict[str, Any]) -> str:

@@ -29,7 +29,7 @@ from pathlib import Path
 import zenoh
 
 from vaeloco.credentials import for_launch, remove, user_hint
-from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, recipe_label
+from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, NO_DEVIATIONS, Deviations
 from vaeloco.services.recorder.node import run_file_name
 from vaeloco.shared.keys import Keys
 from vaeloco.shared.messages import Error, encode
@@ -91,10 +91,7 @@ class LaunchPlan:
     scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
     recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
-    cadence_map: bool = False  # the VAE planner drives at the model's measured cadence map (ours)
-    joint_lead_s: float = 0.0  # the VAE planner's joint reference this far ahead (ours)
-    twist_feedback_per_s: float = 0.0  # the VAE planner's twist feedback gain, 1/s (ours)
-    stand_at_zero_amplitude: bool = False  # the VAE planner's all-stance plan at amplitude 0
+    deviations: Deviations = Deviations()  # the VAE planner's departures from the paper (ours)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
     drive_hold_s: float | None = None  # how long the drives hold without commands; None: theirs
     # The router checks logins and every service is its client (zenoh_access.py says why);
@@ -117,15 +114,7 @@ class LaunchPlan:
                                            *self._model_args()]))
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            vae_options = []
-            if self.planner == "vae":
-                vae_options += ["--cadence-map"] if self.cadence_map else []
-                if self.joint_lead_s > 0.0:
-                    vae_options += ["--joint-lead-s", f"{self.joint_lead_s:g}"]
-                if self.twist_feedback_per_s > 0.0:
-                    vae_options += ["--twist-feedback-per-s", f"{self.twist_feedback_per_s:g}"]
-                if self.stand_at_zero_amplitude:
-                    vae_options += ["--stand-at-zero-amplitude"]
+            vae_options = self.deviations.planner_args() if self.planner == "vae" else []
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *vae_options, *self._model_args()]))
             if self.monitor:
@@ -350,9 +339,7 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        recipe: str = "quadrature", verbose: bool = False,
        foxglove_port: int | None = None, access_control: bool = True,
        credentials: Path | None = None, drive_hold_s: float | None = None,
-       cadence_map: bool = False, joint_lead_s: float = 0.0,
-       twist_feedback_per_s: float = 0.0,
-       stand_at_zero_amplitude: bool = False) -> Path | None:
+       deviations: Deviations = NO_DEVIATIONS) -> Path | None:
     """Run the whole system; returns the MCAP path when recording.
 
     Without ``duration_s`` a scenario runs for its own length, and anything else until Ctrl-C.
@@ -371,14 +358,10 @@ def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
                       model_path=model_path, monitor_respond=monitor_respond, recipe=recipe,
                       foxglove_port=foxglove_port, access_control=access_control,
                       credentials=credentials, drive_hold_s=drive_hold_s,
-                      cadence_map=cadence_map, joint_lead_s=joint_lead_s,
-                      twist_feedback_per_s=twist_feedback_per_s,
-                      stand_at_zero_amplitude=stand_at_zero_amplitude)
+                      deviations=deviations)
     plan.build()
     launcher = Launcher(plan, port, verbose)
-    recipe_note = (", recipe " + recipe_label(recipe, cadence_map, joint_lead_s,
-                                              twist_feedback_per_s, stand_at_zero_amplitude)
-                   if planner == "vae" else "")
+    recipe_note = ", recipe " + deviations.label(recipe) if planner == "vae" else ""
     print(f"vaeloco up: {robot}, planner {planner}{recipe_note}, router on {launcher.endpoint}",
           flush=True)
     if foxglove_port is not None:

@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.services.planner.reset_watch import ResetWatch
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.shared.mailbox import Mailbox
@@ -49,9 +50,7 @@ class PlannerParts:
 
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
                  model_path: str | None = None, recipe: str = "quadrature",
-                 cadence_map: bool = False, joint_lead_s: float = 0.0,
-                 twist_feedback_per_s: float = 0.0,
-                 stand_at_zero_amplitude: bool = False) -> PlannerParts:
+                 deviations: Deviations = NO_DEVIATIONS) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
         return PlannerParts(stand.plan, stand.reset)
@@ -64,10 +63,7 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 
         paths = {} if model_path is None else {"model_path": Path(model_path)}
-        config = VaePlannerConfig(recipe=recipe, cadence_map=cadence_map,
-                                  joint_lead_s=joint_lead_s,
-                                  twist_feedback_per_s=twist_feedback_per_s,
-                                  stand_at_zero_amplitude=stand_at_zero_amplitude, **paths)
+        config = VaePlannerConfig(recipe=recipe, **deviations.as_dict(), **paths)
         vae = VaePlanner(config, get_robot(robot))
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
@@ -169,9 +165,7 @@ class PlannerNode:
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
          model_path: str | None = None, recipe: str = "quadrature",
-         cadence_map: bool = False, joint_lead_s: float = 0.0,
-         twist_feedback_per_s: float = 0.0, stand_at_zero_amplitude: bool = False) -> None:
-    parts = make_planner(mode, robot, stand_config, model_path, recipe, cadence_map,
-                         joint_lead_s, twist_feedback_per_s, stand_at_zero_amplitude)
+         deviations: Deviations = NO_DEVIATIONS) -> None:
+    parts = make_planner(mode, robot, stand_config, model_path, recipe, deviations)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:
         PlannerNode(runtime, parts, mode).run()
