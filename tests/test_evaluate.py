@@ -144,6 +144,7 @@ def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
         assert abs(math.remainder(row["encoder_drive_lag_deg"]
                                   - row["robot_swing_lag_deg"], 360.0)) < 15.0, row
         assert row["robot_swing_lag_deg"] < 0.0, row  # the robot behind the drive, not ahead
+        assert math.isfinite(row["plan_swing_lag_deg"]), row  # and where its plan was
     fastest = result["stance_0_fastest"]
     assert fastest["fell"] is None and fastest["swing_s"] == 0.125
     assert fastest["full_support_median_s"] <= 0.025, fastest

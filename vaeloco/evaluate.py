@@ -223,12 +223,13 @@ def settled_swing_row(run: Run, config: EvaluationConfig, swing_s: float) -> dic
     phase = trot_phase_lag(data["phase"], data["trot_encoded"])
     drive_lag = trot_phase_lag(data["phase"], data["drive_encoded"])["lag_deg"]
     robot_lag = trot_phase_lag(data["phase"], swing_sign(data["contact"]))["lag_deg"]
+    plan_lag = trot_phase_lag(data["phase"], swing_sign(data["planned_contact"]))["lag_deg"]
     walks = run.fell is None and count >= 4 and abs(error) <= config.walk_tolerance
     return {"swing_s": swing_s, "fell": run.fell, "swings": count, "measured_swing_s": median,
             "error": error, "walks": bool(walks), "min_height_m": float(data["height"].min()),
             "trot_lag_deg": phase["lag_deg"], "trot_amplitude": phase["amplitude"],
             "trot_fit_r2": phase["r2"], "encoder_drive_lag_deg": drive_lag,
-            "robot_swing_lag_deg": robot_lag,
+            "robot_swing_lag_deg": robot_lag, "plan_swing_lag_deg": plan_lag,
             "trot_to_encoder_drive_deg": math.remainder(phase["lag_deg"] - drive_lag, 360.0)}
 
 
@@ -410,14 +411,16 @@ def markdown(result: dict[str, Any]) -> str:
              f"{result['walks_at_s']} s. Trot dim lag to the drive at the dataset's "
              f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°.", "",
              "| swing cmd [s] | fell | swings | measured [s] | error | walks | encoder trot lag "
-             "[°] | trot amplitude | fit R² | encoder drive lag [°] | robot's swings lag [°] | "
-             "trot to encoder drive [°] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "[°] | trot amplitude | fit R² | encoder drive lag [°] | plan's swings lag [°] | "
+             "robot's swings lag [°] | trot to encoder drive [°] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["swings"]:
         lines.append(f"| {r['swing_s']:g} | {r['fell'] or 'no'} | {r['swings']} | "
                      f"{_fmt(r['measured_swing_s'])} | {_fmt(100 * r['error'], 1)} % | "
                      f"{_fmt(r['walks'])} | {_fmt(r['trot_lag_deg'], 1)} | "
                      f"{_fmt(r['trot_amplitude'])} | {_fmt(r['trot_fit_r2'], 2)} | "
                      f"{_fmt(r.get('encoder_drive_lag_deg'), 1)} | "
+                     f"{_fmt(r.get('plan_swing_lag_deg'), 1)} | "
                      f"{_fmt(r.get('robot_swing_lag_deg'), 1)} | "
                      f"{_fmt(r.get('trot_to_encoder_drive_deg'), 1)} |")
     st, mid = result["stand_and_resume"], result["mid_swing_change"]
