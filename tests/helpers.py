@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -16,7 +15,7 @@ import msgpack
 import numpy as np
 import zenoh
 
-from vaeloco.launcher import free_port, wait_for_port
+from vaeloco.launcher import free_port, service_environment, wait_for_port
 from vaeloco.shared.messages import ANY, Message, to_map
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
@@ -119,7 +118,7 @@ class Processes:
         settings = (ZenohSettings(connect=(endpoint,)) if credentials is None else
                     ZenohSettings(mode="client", connect=(endpoint,), listen=(),
                                   credentials=credentials))
-        self.env = os.environ | settings.as_env()
+        self.env = service_environment(settings.as_env())  # as the launcher's services
         self.procs: list[subprocess.Popen] = []
 
     def start(self, *argv: str) -> subprocess.Popen:

@@ -114,3 +114,17 @@ def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(m
     assert "--cadence-map" in services["planner"]
     assert not any("--cadence-map" in args for name, args in services.items()
                    if name != "planner")
+
+
+def test_services_get_mujoco_without_gl_unless_the_user_chose_one(monkeypatch):
+    """No service renders: where vaeloco picked OSMesa itself, its services import MuJoCo
+    without GL; a MUJOCO_GL the user set is passed on as it is."""
+    import vaeloco
+    from vaeloco.launcher import service_environment
+
+    monkeypatch.setattr(vaeloco, "RENDERING_DEFAULTED", True)
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert service_environment({})["MUJOCO_GL"] == "disable"
+    monkeypatch.setattr(vaeloco, "RENDERING_DEFAULTED", False)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    assert service_environment({})["MUJOCO_GL"] == "egl"

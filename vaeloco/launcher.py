@@ -28,6 +28,7 @@ from pathlib import Path
 
 import zenoh
 
+import vaeloco
 from vaeloco.credentials import for_launch, remove, user_hint
 from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, NO_DEVIATIONS, Deviations
 from vaeloco.services.recorder.node import run_file_name
@@ -136,9 +137,12 @@ class LaunchPlan:
 
 def service_environment(zenoh_env: dict[str, str]) -> dict[str, str]:
     """This process's environment for a service, with its Zenoh settings and without the VAE
-    planner's deviation variables (the planner gets those as options, or not at all)."""
+    planner's deviation variables (the planner gets those as options, or not at all); MuJoCo's
+    GL is off unless the user chose one (no service renders)."""
     env = {name: value for name, value in os.environ.items()
            if name not in DEVIATION_ENVVARS.values()}
+    if vaeloco.RENDERING_DEFAULTED:
+        env["MUJOCO_GL"] = "disable"
     return env | zenoh_env
 
 
