@@ -29,11 +29,20 @@ def sender_time_ns(sample: zenoh.Sample) -> int | None:
 Received = tuple[str, bytes, int, int | None]  # key, payload, receive time, sender time (ns)
 
 
+def new_inbox() -> queue.Queue[Received]:
+    """An unbounded queue whose ``get(timeout=...)`` always returns by its deadline. Not a
+    ``queue.SimpleQueue``: on CPython 3.11 its ``get(timeout=...)`` can wait forever once the
+    deadline has passed inside it (after a ``put`` that a ``get_nowait`` consumed), which left a
+    recorder blocked, deaf to SIGTERM, after the traffic stopped (tests/shared/test_zenoh_time.py
+    repeats the pattern)."""
+    return queue.Queue()
+
+
 def subscribe_inbox(session: zenoh.Session, key_expr: str
-                    ) -> tuple[zenoh.Subscriber, queue.SimpleQueue[Received]]:
+                    ) -> tuple[zenoh.Subscriber, queue.Queue[Received]]:
     """Subscribe to ``key_expr``; every sample is queued with its receive and sender times. The
     Zenoh callback only enqueues, so a slow consumer never blocks the network threads."""
-    inbox: queue.SimpleQueue[Received] = queue.SimpleQueue()
+    inbox = new_inbox()
 
     def on_sample(sample: zenoh.Sample) -> None:
         inbox.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(),

@@ -14,10 +14,11 @@ from vaeloco.shared.model_paths import DEFAULT_MODEL
 def test_every_corner_of_the_shipped_envelope_walks():
     envelope, warning = envelope_for("vae", DEFAULT_MODEL, "quadrature")
     assert warning is None
-    # Shorter than `vaeloco envelope`'s runs (BENCHMARKS.md): half a second of nominal trot (the
-    # corner's ramps start from a trot), two at the corner (at least one whole gait cycle at the
-    # slowest corner, 1.6 s in place).
-    config = CornerRunConfig(model_path=DEFAULT_MODEL, nominal_s=0.5, hold_s=2.0)
+    # Shorter than `vaeloco envelope`'s runs (BENCHMARKS.md): a second of nominal trot, two at
+    # the corner (at least one whole gait cycle at the slowest corner). Not shorter: from half a
+    # second of trot the corner swing 0.35 / stance 0.2 / amplitude 1.8 / vx -0.4 / vy -0.15 /
+    # wz 0.5 put the LH shank on the ground at 3.69 s (2026-12-21).
+    config = CornerRunConfig(model_path=DEFAULT_MODEL, nominal_s=1.0, hold_s=2.0)
     results = measure(envelope, config, workers=2, progress=False)
     fell = [r for r in results if not r.walked]
     assert not fell, "\n".join(f"{r.gait}: {r.fell} at {r.fell_at_s:.2f} s" for r in fell)

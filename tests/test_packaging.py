@@ -71,10 +71,11 @@ def fresh_env(wheel: Path, tmp_path_factory) -> Path:
 
 def run_installed(env_dir: Path, cwd: Path, *args: str, timeout_s: float = 240) -> str:
     """Run the installed CLI; past ``timeout_s`` it is asked to stop (SIGTERM: a launcher stops
-    the services it started) before the test fails, so nothing it started outlives the test."""
+    the services it started) before the test fails, and 30 s later its whole process group is
+    killed, so nothing it started outlives the test (nor holds its output pipes open)."""
     vaeloco = [str(env_dir / "bin" / "python"), "-m", "vaeloco.cli", *args]
     proc = subprocess.Popen(vaeloco, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True,
+                            text=True, start_new_session=True,
                             env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
     try:
         stdout, stderr = proc.communicate(timeout=timeout_s)
@@ -83,7 +84,7 @@ def run_installed(env_dir: Path, cwd: Path, *args: str, timeout_s: float = 240) 
         try:
             stdout, stderr = proc.communicate(timeout=30)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             stdout, stderr = proc.communicate()
         pytest.fail(f"{' '.join(args)} did not end in {timeout_s:g} s:\n{stdout[-2000:]}"
                     f"{stderr[-3000:]}")
