@@ -71,12 +71,13 @@ def data_lags(model_path: Path, data: Path, config: DataLagConfig = DataLagConfi
     contact_target = model.card.get("data", {}).get("contact_target", "measured")
     by_swing: dict[float, list[dict[str, Any]]] = {}
     for path in paths:
-        episode = load_episode(path, model.anchor, contact_target)
-        if episode is None:
-            continue
-        swing_s = float(np.median(np.load(path)["gait"][:, 0]))
+        with np.load(path) as arrays:  # the commanded swing first: only the episodes used load
+            swing_s = float(np.median(arrays["gait"][:, 0]))
         rows = by_swing.setdefault(round(swing_s, 4), [])
         if len(rows) >= config.episodes_per_cadence:
+            continue
+        episode = load_episode(path, model.anchor, contact_target)
+        if episode is None:
             continue
         row = episode_lag(model, episode.features, episode.contact, config)
         rows.append({"episode": path.stem, "held_out": path.stem in held_out, **row})
