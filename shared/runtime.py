@@ -156,7 +156,8 @@ class ServiceRuntime:
         if not os.environ.get(ZENOH_RUNTIME_ENV):
             os.environ[ZENOH_RUNTIME_ENV] = LEAN_RUNTIME
         self.session = zenoh.open(self.settings.to_config())
-        self._declared: list[Any] = []
+        self._declared: list[Any] = []  # publishers
+        self._subscribers: list[zenoh.Subscriber] = []
         # One handler at a time (re-entrant: a handler's own put may deliver to this session)
         self._handler_lock = threading.RLock()
         self._error_pub = self.publisher(self.keys.error(service), express=False, count=False)
@@ -217,9 +218,11 @@ class ServiceRuntime:
 
         def on_sample(sample: zenoh.Sample) -> None:  # on the network thread
             with self._handler_lock:
+                if self.stop_event.is_set():  # shutting down: the publishers may be gone
+                    return
                 handle(sample.payload.to_bytes(), str(sample.key_expr))
 
-        self._declared.append(self.session.declare_subscriber(
+        self._subscribers.append(self.session.declare_subscriber(
             key, zenoh.handlers.Callback(on_sample, indirect=False)))
         return handle
 
@@ -281,15 +284,29 @@ class ServiceRuntime:
             pass
 
     def close(self) -> None:
+        """Stop handling, undeclare everything, close the session.
+
+        The publishers go only once no handler runs (a handler's put on a publisher being
+        undeclared fails in Zenoh with "Already borrowed"): handlers that start after
+        ``stop_event`` return at once, and the one running, if any, is waited for (2 s at most)."""
         self.stop_event.set()
         self._stats_thread.join(timeout=2.0)
         try:
             if self._token is not None:
                 self._token.undeclare()
-            for entity in reversed(self._declared):
-                entity.undeclare()
+            for subscriber in reversed(self._subscribers):
+                subscriber.undeclare()
         except zenoh.ZError:
             pass
+        idle = self._handler_lock.acquire(timeout=2.0)
+        try:
+            for publisher in reversed(self._declared):
+                publisher.undeclare()
+        except zenoh.ZError:
+            pass
+        finally:
+            if idle:
+                self._handler_lock.release()
         self.session.close()
         log.info("%s down", self.service)
 

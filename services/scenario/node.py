@@ -17,7 +17,7 @@ import threading
 from vaeloco.services.scenario.core import ScenarioCore, ScenarioStep
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
-from vaeloco.shared.messages import Clock, encode
+from vaeloco.shared.messages import Clock
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.scenario")
@@ -31,8 +31,8 @@ class ScenarioNode:
         self.core = ScenarioCore(steps)
         self._lock = threading.Lock()
         self._done = threading.Event()
-        self._request_pub = runtime.session.declare_publisher(runtime.keys.gait_set)
-        self._push_pub = runtime.session.declare_publisher(runtime.keys.push)
+        self._request_pub = runtime.publisher(runtime.keys.gait_set)
+        self._push_pub = runtime.publisher(runtime.keys.push)
         self._lockstep = LockstepParticipant(runtime)
         runtime.subscribe(runtime.keys.clock, Clock, self._on_clock)
 
@@ -44,10 +44,10 @@ class ScenarioNode:
             for step in self.core.due(clock.t + 0.5 * TICK_S):
                 if step.request is not None:
                     log.info("t = %.2f s: gait request %s", clock.t, step.request)
-                    self._request_pub.put(json.dumps(step.request).encode())
+                    self._request_pub.put_bytes(json.dumps(step.request).encode())
                 else:
                     log.info("t = %.2f s: push %s", clock.t, step.push)
-                    self._push_pub.put(encode(step.push_message()))
+                    self._push_pub.put(step.push_message())
             if self.core.done:
                 self._done.set()
         self._lockstep.done_until_next_clock(clock.k)
@@ -62,9 +62,7 @@ class ScenarioNode:
                 self._done.wait(timeout=0.1)
             runtime.mode = "done"
         finally:
-            self._lockstep.close()
-            self._request_pub.undeclare()
-            self._push_pub.undeclare()
+            self._lockstep.close()  # the publishers go with the runtime, once no handler runs
 
 
 def main(robot: str, steps: list[ScenarioStep]) -> None:

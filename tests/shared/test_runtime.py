@@ -137,3 +137,46 @@ def test_follow_hands_the_latched_value_first_then_every_update():
         latched.undeclare()
         session.close()
     assert handled == [0.3, 0.2, 0.25]
+
+
+def test_close_while_a_handler_publishes_neither_fails_nor_hangs():
+    """A service stopping while its handler puts on one of its publishers (the scenario when it
+    is done, a lockstep participant's tick-done) closes cleanly: the publishers are undeclared only
+    once no handler runs (otherwise Zenoh raises "Already borrowed" from the undeclare)."""
+    keys = Keys("anymal_b")
+    with loopback_system() as procs:
+        session = client_session(procs.endpoint)
+        flood = blocking_publisher(session, keys.gait)
+        stop_flood = threading.Event()
+
+        def flood_gait() -> None:
+            payload = encode(GaitParams(swing_s=0.25))
+            while not stop_flood.is_set():
+                flood.put(payload)
+
+        flooder = threading.Thread(target=flood_gait, daemon=True)
+        flooder.start()
+        handled = []
+        try:
+            for _ in range(15):
+                runtime = _runtime(procs.endpoint)
+                echo = runtime.publisher(keys.gait_set)
+
+                def handler(gait, _key, echo=echo) -> None:
+                    for _ in range(50):  # a handler that publishes for a while
+                        echo.put(gait)
+                    handled.append(1)
+
+                runtime.subscribe(keys.gait, GaitParams, handler)
+                deadline = time.monotonic() + 10.0
+                count = len(handled)
+                while len(handled) < count + 3 and time.monotonic() < deadline:
+                    time.sleep(0.005)
+                started = time.monotonic()
+                runtime.close()  # raised RuntimeError("Already borrowed") before
+                assert time.monotonic() - started < 5.0
+        finally:
+            stop_flood.set()
+            flooder.join(timeout=5.0)
+            session.close()
+    assert len(handled) >= 45  # every round really had handlers publishing when it closed
