@@ -195,6 +195,7 @@ class DisturbanceEvent(Message):
 # Which latent dims the VAE planner writes: "paper" = z[d] only (§III-B); "quadrature" = z[d] and
 # the dims in quadrature with it (ours). The one list every option and contract takes.
 LATENT_RECIPES = ("paper", "quadrature")
+DEFAULT_RECIPE = "quadrature"  # every service's and command's default
 
 
 @dataclass(frozen=True, eq=False)

@@ -14,7 +14,7 @@ import click
 
 from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, Deviations
 from vaeloco.services.scenario.core import SCENARIOS
-from vaeloco.shared.messages import LATENT_RECIPES
+from vaeloco.shared.messages import DEFAULT_RECIPE, LATENT_RECIPES
 from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
@@ -28,7 +28,7 @@ credentials_option = click.option(
     help="Folder made by `vaeloco credentials make` (also $VAELOCO_CREDENTIALS); without it "
          "the session logs in as nobody, which only an open router accepts.")
 judged_recipe_option = click.option(  # the recipe a checkpoint is judged or measured with
-    "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
+    "--recipe", type=click.Choice(LATENT_RECIPES), default=DEFAULT_RECIPE, show_default=True,
     help="Latent recipe of the VAE planner.")
 def vae_deviation_options(service: bool = False) -> Callable:
     """The VAE planner's options that depart from the paper (ours, all off by default), handed
@@ -109,7 +109,7 @@ def main(log_level: str) -> None:
 @click.option("--monitor-respond", is_flag=True,
               help="Let the monitor halve the swing for 1.5 s on a disturbance (default: "
                    "detect only).")
-@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature",
+@click.option("--recipe", type=click.Choice(LATENT_RECIPES), default=DEFAULT_RECIPE,
               show_default=True,
               help="VAE planner: write z[d] only (paper §III-B) or the quadrature phase dims too "
                    "(ours).")
@@ -255,7 +255,7 @@ model_option = click.option(
     "--model", "model_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
     default=None, help="VAE checkpoint (default: the shipped default model).")
 recipe_option = click.option(
-    "--recipe", type=click.Choice(LATENT_RECIPES), default="quadrature", show_default=True,
+    "--recipe", type=click.Choice(LATENT_RECIPES), default=DEFAULT_RECIPE, show_default=True,
     envvar="VAELOCO_RECIPE",
     help="The VAE planner's latent recipe: z[d] only (paper §III-B) or the quadrature phase "
          "dims too (ours); also $VAELOCO_RECIPE.")
@@ -666,10 +666,13 @@ def calibrate(robot: str, minutes: float, planner_mode: str, model_path: Path, c
 @judged_recipe_option
 @vae_deviation_options()
 @click.option("--quick", is_flag=True, help="A small budget: three cadences, short windows.")
+@click.option("--stance-per-swing", type=click.FloatRange(0.0, 1.0), default=None,
+              help="Swing rows at full support = this × their swing (0.15: the dataset's duty "
+                   "at every cadence); default: the dataset's 0.075 s.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/evaluate/<model>_<recipe>[_cadence]).")
 def evaluate_command(model_path: Path | None, robot: str, recipe: str, deviations: Deviations,
-                     quick: bool, out_dir: Path | None) -> None:
+                     quick: bool, stance_per_swing: float | None, out_dir: Path | None) -> None:
     """Closed-loop evaluation of a checkpoint (lockstep, in-process): the swing range that
     walks, full support, stand and resume, mid-swing change, twist, the encoder's trot phase."""
     from vaeloco.evaluate import EvaluationConfig, evaluate, markdown, write_evaluation
@@ -678,7 +681,7 @@ def evaluate_command(model_path: Path | None, robot: str, recipe: str, deviation
     model_path = model_path or DEFAULT_MODEL
     _check_cadence_map(model_path, recipe, deviations.cadence_map)
     config = (EvaluationConfig.quick if quick else EvaluationConfig)(
-        robot=robot, recipe=recipe, **deviations.as_dict())
+        robot=robot, recipe=recipe, stance_per_swing=stance_per_swing, **deviations.as_dict())
     result = evaluate(model_path, config)
     out_dir = out_dir or (Path("runs") / "evaluate"
                           / f"{model_path.parent.name}_{recipe}{deviations.folder_suffix()}")

@@ -23,14 +23,14 @@ from vaeloco.loops import WalkConfig, default_gait, walk_loop
 from vaeloco.services.monitor.core import MonitorConfig
 from vaeloco.services.operator.core import RateLimits
 from vaeloco.services.operator.envelope import GaitEnvelope
-from vaeloco.shared.messages import GaitParams
+from vaeloco.shared.messages import DEFAULT_RECIPE, GaitParams
 
 
 @dataclass(frozen=True)
 class CornerRunConfig:
     robot: str = "anymal_b"
     model_path: Path | None = None  # None: the monitor's default model
-    recipe: str = "quadrature"
+    recipe: str = DEFAULT_RECIPE
     stand_s: float = 0.5  # standing before the first request
     nominal_s: float = 1.5  # trotting at the nominal gait before the corner's request
     hold_s: float = 3.0  # at the corner, after the operator's ramps have reached it

@@ -45,6 +45,7 @@ from vaeloco.services.planner.recipe import Deviations
 from vaeloco.services.planner.vae_planner import VaePlannerConfig
 from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.geometry import feet_world
+from vaeloco.shared.messages import DEFAULT_RECIPE
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.vae_latent import swing_sign
@@ -56,7 +57,7 @@ DATASET_GAIT = {"swing_s": 0.5, "stance_s": 0.075}  # the expert's trot in the d
 @dataclass(frozen=True)
 class EvaluationConfig:
     robot: str = "anymal_b"
-    recipe: str = "quadrature"
+    recipe: str = DEFAULT_RECIPE
     cadence_map: bool = False  # drive at the checkpoint's measured cadence map (ours)
     joint_lead_s: float = 0.0  # the planner's joint reference this far ahead (ours)
     twist_feedback_per_s: float = 0.0  # the planner's twist feedback gain, 1/s (ours)
@@ -72,7 +73,16 @@ class EvaluationConfig:
     # the lowered amplitude of the swing-height row (the demo square's); None: no such row
     swing_height_fraction: float | None = 0.8
     swings_s_fast: tuple[float, ...] = (0.125,)  # stance 0 here too: the paper's fastest (§V-E)
+    # the swing rows' full support, as a fraction of their swing (the dataset's 0.075 / 0.5 =
+    # 0.15 keeps every row on a time-scaled dataset's duty); None: the dataset's 0.075 s
+    stance_per_swing: float | None = None
     seed: int = 0
+
+    def swing_row_stance_s(self, swing_s: float) -> float:
+        """The full support [s] a swing row requests with ``swing_s``."""
+        if self.stance_per_swing is None:
+            return DATASET_GAIT["stance_s"]
+        return self.stance_per_swing * swing_s
 
     @property
     def deviations(self) -> Deviations:
@@ -208,8 +218,9 @@ def walking_range(rows: list[dict[str, Any]]) -> list[float] | None:
 
 def swing_row(model_path: Path, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
     run = Run(model_path, config)
-    run.loop.request(swing_s=swing_s)
-    return settled_swing_row(run, config, swing_s)
+    stance_s = config.swing_row_stance_s(swing_s)
+    run.loop.request(swing_s=swing_s, stance_s=stance_s)
+    return {**settled_swing_row(run, config, swing_s), "stance_s": stance_s}
 
 
 def settled_swing_row(run: Run, config: EvaluationConfig, swing_s: float) -> dict[str, Any]:
@@ -395,6 +406,13 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
+def _stance_label(config: dict[str, Any]) -> str:
+    per_swing = config.get("stance_per_swing")
+    if per_swing is None:
+        return f"{DATASET_GAIT['stance_s']:g} s (the dataset's)"
+    return f"{per_swing:g} × the swing"
+
+
 def recipe_label(config: dict[str, Any]) -> str:
     """The recipe of an evaluation's config, as results name it (``paper + cadence map``, ...);
     options an older evaluation did not have count as off."""
@@ -409,7 +427,8 @@ def markdown(result: dict[str, Any]) -> str:
              f"Walks (no fall, swing within {100 * cfg['walk_tolerance']:.0f} %) from the "
              f"dataset's cadence without a gap: {result['walks_swing_range_s']} s; at all: "
              f"{result['walks_at_s']} s. Trot dim lag to the drive at the dataset's "
-             f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°.", "",
+             f"cadence (held-out data): {_fmt(result['dataset_trot_lag_deg'], 1)}°. "
+             f"The swing rows' full support: {_stance_label(cfg)}.", "",
              "| swing cmd [s] | fell | swings | measured [s] | error | walks | encoder trot lag "
              "[°] | trot amplitude | fit R² | encoder drive lag [°] | plan's swings lag [°] | "
              "robot's swings lag [°] | trot to encoder drive [°] |",

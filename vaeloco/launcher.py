@@ -33,7 +33,7 @@ from vaeloco.credentials import for_launch, remove, user_hint
 from vaeloco.services.planner.recipe import DEVIATION_ENVVARS, NO_DEVIATIONS, Deviations
 from vaeloco.services.recorder.node import run_file_name
 from vaeloco.shared.keys import Keys
-from vaeloco.shared.messages import Error, encode
+from vaeloco.shared.messages import DEFAULT_RECIPE, Error, encode
 from vaeloco.shared.zenoh_access import USER
 from vaeloco.shared.zenoh_settings import ZenohSettings
 
@@ -91,7 +91,7 @@ class LaunchPlan:
     monitor_respond: bool = False
     scenario: str | None = "square"  # timed gait requests (vaeloco.services.scenario); None: none
     model_path: Path | None = None  # VAE of planner, monitor and scenario; None: the default
-    recipe: str = "quadrature"  # the VAE planner's latent recipe (paper: z[d] only)
+    recipe: str = DEFAULT_RECIPE  # the VAE planner's latent recipe (paper: z[d] only)
     deviations: Deviations = Deviations()  # the VAE planner's departures from the paper (ours)
     foxglove_port: int | None = None  # the live Foxglove view on ws://127.0.0.1:<port>; None: off
     drive_hold_s: float | None = None  # how long the drives hold without commands; None: theirs
@@ -340,7 +340,7 @@ def scenario_amplitude(model_path: Path | None = None) -> float:
 def up(robot: str, duration_s: float | None, record_dir: Path | None, port: int,
        lockstep: bool = False, planner: str | None = "stand", scenario: str | None = None,
        model_path: Path | None = None, monitor_respond: bool = False,
-       recipe: str = "quadrature", verbose: bool = False,
+       recipe: str = DEFAULT_RECIPE, verbose: bool = False,
        foxglove_port: int | None = None, access_control: bool = True,
        credentials: Path | None = None, drive_hold_s: float | None = None,
        deviations: Deviations = NO_DEVIATIONS) -> Path | None:

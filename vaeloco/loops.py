@@ -22,7 +22,7 @@ from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 from vaeloco.services.sim.core import SimConfig, SimCore
 from vaeloco.services.wbc.config import WbcConfig
 from vaeloco.services.wbc.core import WbcCore
-from vaeloco.shared.messages import GaitParams
+from vaeloco.shared.messages import DEFAULT_RECIPE, GaitParams
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.vae_model import VaeModel
@@ -95,7 +95,7 @@ class WalkConfig:
     planner: str = "vae"  # the paper's VAE planner, or the expert that made its training data
     seed: int = 0
     model_path: Path | None = None  # None: the monitor config's model
-    recipe: str = "quadrature"  # the VAE planner's latent recipe
+    recipe: str = DEFAULT_RECIPE  # the VAE planner's latent recipe
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     gait: GaitParams | None = None  # None: default_gait(planner)
     swing_s: float | None = None  # replaces the gait's swing duration (constant-cadence runs)

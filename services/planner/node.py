@@ -28,7 +28,14 @@ from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.services.planner.reset_watch import ResetWatch
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.shared.mailbox import Mailbox
-from vaeloco.shared.messages import GaitParams, Plan, PlannerLatent, Reset, RobotState
+from vaeloco.shared.messages import (
+    DEFAULT_RECIPE,
+    GaitParams,
+    Plan,
+    PlannerLatent,
+    Reset,
+    RobotState,
+)
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.runtime import ServiceRuntime
 
@@ -49,7 +56,7 @@ class PlannerParts:
 
 
 def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None = None,
-                 model_path: str | None = None, recipe: str = "quadrature",
+                 model_path: str | None = None, recipe: str = DEFAULT_RECIPE,
                  deviations: Deviations = NO_DEVIATIONS) -> PlannerParts:
     if mode == "stand":
         stand = StandPlanner(stand_config or StandPlannerConfig(), get_robot(robot))
@@ -164,7 +171,7 @@ class PlannerNode:
 
 
 def main(robot: str, mode: str = "stand", stand_config: StandPlannerConfig | None = None,
-         model_path: str | None = None, recipe: str = "quadrature",
+         model_path: str | None = None, recipe: str = DEFAULT_RECIPE,
          deviations: Deviations = NO_DEVIATIONS) -> None:
     parts = make_planner(mode, robot, stand_config, model_path, recipe, deviations)
     with ServiceRuntime("planner", robot, priority="realtime") as runtime:

@@ -37,6 +37,7 @@ from vaeloco.shared.features import FEATURE_SLICES, FeatureBuffer
 from vaeloco.shared.geometry import feet_world, quat_from_roll_pitch_yaw, roll_pitch_yaw
 from vaeloco.shared.latent_phase import LatentPhase
 from vaeloco.shared.messages import (
+    DEFAULT_RECIPE,
     LATENT_RECIPES,
     GaitParams,
     Plan,
@@ -70,7 +71,7 @@ class VaePlannerConfig:
     # trot dims from the state history; "quadrature" (ours) = z[d] and the dims in quadrature
     # with it from the drive's phase (shared.latent_phase), which the shipped models need to
     # leave the dataset's cadence.
-    recipe: str = "quadrature"
+    recipe: str = DEFAULT_RECIPE
     # Ours, off by default (the paper: the drive's period is the swing, §III-A): drive at the
     # swing the checkpoint's measured cadence map gives for the commanded one
     # (shared.cadence_map, ``cadence_<recipe>.json`` beside the model).
