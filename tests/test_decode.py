@@ -10,6 +10,7 @@ import pytest
 from tests.test_train import synthetic_dataset, tiny
 from vaeloco.decode import contact_timing, decode_open_loop
 from vaeloco.model_info import model_info
+from vaeloco.shared.clock import TICK_S
 from vaeloco.shared.model_paths import MODELS_DIR
 from vaeloco.shared.vae_model import load_model
 from vaeloco.train import train
@@ -138,6 +139,9 @@ def test_shipped_uncalibrated_swing_is_the_calibrations_fraction(name: str) -> N
     assert np.mean(ratios) == pytest.approx(expected, rel=0.03), (ratios, expected)
 
 
+TWO_TICKS_S = 2 * TICK_S + 1e-9  # two ticks, inclusive (durations are whole ticks)
+
+
 @pytest.mark.parametrize("name", SHIPPED)
 @pytest.mark.parametrize("swing_s", SWINGS_S)
 def test_shipped_stance_gives_full_support_of_that_length(name: str, swing_s: float) -> None:
@@ -152,7 +156,7 @@ def test_shipped_stance_gives_full_support_of_that_length(name: str, swing_s: fl
     for stance_s in (0.075, 0.2):
         assert len(full[stance_s]) >= 6, full
         expected_s = max(stance_s, crossing_s)
-        assert np.array(full[stance_s]) == pytest.approx(expected_s, abs=0.005), full
+        assert np.array(full[stance_s]) == pytest.approx(expected_s, abs=TWO_TICKS_S), full
     assert full[0.0] and np.mean(full[0.0]) > 0.0, full
     assert np.mean(full[0.0]) == pytest.approx(crossing_s, abs=0.005), (full, crossing_s)
 

@@ -46,6 +46,8 @@ def test_wheel_installs_one_namespace_with_every_module_and_the_models(wheel: Pa
     for model in ("anymal_b_l6_w128", "anymal_b_l125_w256"):
         for file_name in ("model.pt", "card.json", "monitor.json"):
             assert f"vaeloco/models/{model}/{file_name}" in names
+    # the measured cadence map `--cadence-map` needs, beside the checkpoint that has one
+    assert "vaeloco/models/anymal_b_l125_w256/cadence_paper.json" in names
     assert not any("state.pt" in name for name in names)  # training state stays out
 
 
