@@ -20,7 +20,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from vaeloco.shared.messages import GaitParams, MessageError
+from vaeloco.shared.messages import DEFAULT_RECIPE, GaitParams, MessageError
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 
 ENVELOPE_VERSION = 1
@@ -139,7 +139,7 @@ def envelope_path(model_path: Path, recipe: str) -> Path:
 
 
 def envelope_for(planner_mode: str, model_path: Path | None = None,
-                 recipe: str = "quadrature") -> tuple[GaitEnvelope, str | None]:
+                 recipe: str = DEFAULT_RECIPE) -> tuple[GaitEnvelope, str | None]:
     """The envelope the operator enforces for the planner it serves, and a warning when nothing
     measured bounds it (then: the message contract's ranges). ``vae``: the file beside the
     model (``model_path`` None: the shipped default model)."""

@@ -25,7 +25,7 @@ from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.operator.envelope import envelope_for
 from vaeloco.shared.clock import CLOCK_TICKS, TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
-from vaeloco.shared.messages import Clock, GaitOverride, GaitParams, encode
+from vaeloco.shared.messages import DEFAULT_RECIPE, Clock, GaitOverride, GaitParams, encode
 from vaeloco.shared.runtime import ServiceRuntime
 
 log = logging.getLogger("vaeloco.operator")
@@ -131,7 +131,7 @@ class OperatorNode:
 
 
 def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,
-         recipe: str = "quadrature") -> None:
+         recipe: str = DEFAULT_RECIPE) -> None:
     """Serve the gait of the planner ``planner_mode`` (its envelope bounds every request)."""
     envelope, warning = envelope_for(planner_mode, model_path, recipe)
     if warning:
