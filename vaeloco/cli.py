@@ -984,6 +984,40 @@ def model_lags_command(model_path: Path, data: Path, episodes_per_cadence: int,
         click.echo(f"written: {out / 'data_lags.json'}, {out / 'data_lags.md'}")
 
 
+@model.command("feature-gap")
+@click.argument("model_path", metavar="MODEL",
+                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--data", type=click.Path(exists=True, file_okay=False, path_type=Path),
+              required=True, help="Expert dataset (episode_*.npz), e.g. the checkpoint's own.")
+@click.option("--swing", "swing_s", type=click.FloatRange(0.1, 0.6), required=True,
+              help="A swing of the dataset, s: the expert walks it, so does the closed loop.")
+@click.option("--stance", "stance_s", type=click.FloatRange(0.0, 0.5), default=None,
+              help="The closed loop's full support, s (default: the operator's).")
+@judged_recipe_option
+@click.option("--cadence-map", is_flag=True, help="Drive at the checkpoint's cadence map.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for feature_gap.json and feature_gap.md (default: print only).")
+def model_feature_gap_command(model_path: Path, data: Path, swing_s: float,
+                              stance_s: float | None, recipe: str, cadence_map: bool,
+                              out: Path | None) -> None:
+    """Where the closed loop leaves the data: the encoder's state features with the VAE planner
+    walking against the expert's at the same cadence and twist (lockstep, in-process)."""
+    from vaeloco.feature_gap import feature_gap, markdown
+
+    _check_cadence_map(model_path, recipe, cadence_map)
+    try:
+        result = feature_gap(model_path, data, swing_s, recipe, cadence_map, stance_s)
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+        raise click.ClickException(str(exc)) from None
+    text = markdown(result)
+    click.echo(text)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "feature_gap.json").write_text(json.dumps(result, indent=2) + "\n")
+        (out / "feature_gap.md").write_text(text)
+        click.echo(f"written: {out / 'feature_gap.json'}, {out / 'feature_gap.md'}")
+
+
 @main.group()
 def gait() -> None:
     """Set or read the gait parameters through the operator."""
