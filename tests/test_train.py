@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -110,3 +111,24 @@ def test_state_lives_with_the_run_and_milestones_are_kept(dataset: Path, tmp_pat
     assert any(not torch.equal(final[k], early[k]) for k in final)  # a copy of step 50, not 150
     png = plot_curves([out], tmp_path / "curve.png")
     assert png.stat().st_size > 10_000 and [m["step"] for m in read_metrics(out)] == [50, 100, 150]
+
+
+def test_force_noise_changes_only_the_encoders_input_and_a_resume_keeps_it(dataset: Path,
+                                                                            tmp_path) -> None:
+    """Noise on the encoder's foot forces: the trained weights differ from a noise-free run of
+    the same seed, the held-out evaluation (no noise) is still finite, and a resumed run keeps
+    the noise it started with (recorded in the state and the card)."""
+    def config(n: int, noise: float) -> TrainConfig:
+        return tiny(steps=n, eval_every=50, checkpoint_every=50, seed=3, force_noise_std=noise)
+
+    plain = train(dataset, tmp_path / "a", config(50, 0.0), progress=False)
+    noisy = train(dataset, tmp_path / "b", config(50, 1.0), progress=False)
+    a, b = load_model(plain).net.state_dict(), load_model(noisy).net.state_dict()
+    assert any(not torch.equal(a[key], b[key]) for key in a)
+    resumed = train(dataset, tmp_path / "b", config(100, 0.0), progress=False)
+    card = load_model(resumed).card
+    assert card["data"]["force_noise_std"] == 1.0  # the run's own, not the resume's 0
+    assert load_state(tmp_path / "b" / "state.pt.xz")["force_noise_std"] == 1.0
+    assert math.isfinite(card["val"]["val_total"])
+    with pytest.raises(ValueError, match="force_noise_std"):
+        train(dataset, tmp_path / "c", config(50, -1.0), progress=False)

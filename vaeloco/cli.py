@@ -576,6 +576,10 @@ def dataset_info_command(path: Path) -> None:
 @click.option("--no-std-floors", is_flag=True,
               help="Standardise with the data's own std, as the paper (default: each feature's "
                    "std floored, shared/features.py).")
+@click.option("--force-noise-std", type=click.FloatRange(0.0, 10.0), default=0.0,
+              show_default=True,
+              help="Gaussian noise (standardised units) on the encoder's foot-force inputs in "
+                   "training (ours; 0: off, as the paper).")
 @click.option("--checkpoint-every", type=click.IntRange(1000), default=5000, show_default=True,
               help="Steps between checkpoints of the model and the resumable state.")
 @click.option("--threads", type=click.IntRange(1, 64), default=1, show_default=True,
@@ -585,7 +589,8 @@ def dataset_info_command(path: Path) -> None:
 @click.option("--device", default="auto", show_default=True, help="auto, cpu or cuda.")
 def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride: int, steps: int,
           batch: int, detach_bce: bool, contact_target: str, no_std_floors: bool,
-          checkpoint_every: int, threads: int, seed: int, no_resume: bool, device: str) -> None:
+          force_noise_std: float, checkpoint_every: int, threads: int, seed: int,
+          no_resume: bool, device: str) -> None:
     """Train (or resume) the VAE on an expert dataset; OUT holds the model, its card, metrics,
     the resumable state and the milestones (20k, 100k, 300k, 1e6 steps)."""
     from vaeloco.shared.vae import VaeConfig
@@ -595,7 +600,8 @@ def train(data: Path, out: Path, latent: int, width: int, n_states: int, stride:
     config = TrainConfig(model=VaeConfig(latent=latent, width=width, n_states=n_states,
                                          stride=stride, detach_bce=detach_bce),
                          steps=steps, batch=batch, seed=seed, contact_target=contact_target,
-                         std_floors=not no_std_floors, checkpoint_every=checkpoint_every,
+                         std_floors=not no_std_floors, force_noise_std=force_noise_std,
+                         checkpoint_every=checkpoint_every,
                          device=device, threads=threads)
     path = train_vae(data, out, config, resume=not no_resume)
     click.echo(f"model: {path}")

@@ -44,6 +44,7 @@ from tqdm import tqdm
 from vaeloco.shared.clock import CONTROL_RATE_HZ
 from vaeloco.shared.episodes import Episode
 from vaeloco.shared.features import (
+    FEATURE_SLICES,
     AnchorConfig,
     FeatureStats,
     encoder_windows,
@@ -233,7 +234,9 @@ def write_card(out: Path, card: dict[str, Any]) -> None:
         f"- data: `{card['data']['path']}`: {card['data']['train_episodes']} train / "
         f"{card['data']['val_episodes']} held-out episodes, {card['data']['train_hours']:.2f} h "
         f"of training data; contact target `{card['data']['contact_target']}`; feature std "
-        f"floors {'on' if card['data'].get('std_floors', True) else 'off (paper)'}",
+        f"floors {'on' if card['data'].get('std_floors', True) else 'off (paper)'}"
+        + (f"; foot-force noise {card['data']['force_noise_std']:g} (encoder input, training)"
+           if card['data'].get('force_noise_std') else ""),
         f"- training: {card['steps']} steps at batch {card['batch']} (paper: 1e6), "
         f"{card['wall_s'] / 3600:.2f} h wall on {card['device']}, "
         f"{card['step_time_ms']:.1f} ms/step, seed {card['seed']}",
@@ -277,6 +280,10 @@ class TrainConfig:
     seed: int = 0
     contact_target: str = "measured"  # the BCE target: measured contacts (§III) or "planned"
     std_floors: bool = True  # ours: floor each feature's std (features.STD_FLOOR); False: paper
+    # ours: Gaussian noise [standardised units] on the encoder window's foot forces (lambda) in
+    # training only, so that the encoder cannot lean on them (BENCHMARKS.md, "Where the closed
+    # loop leaves the data"); 0: off, as the paper
+    force_noise_std: float = 0.0
     # Gradient-norm clipping (ours, a guard against rare spikes; None = off).
     grad_clip: float | None = 100.0
     eval_every: int = 1000  # steps between held-out evaluations (metrics.jsonl)
@@ -317,6 +324,10 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
         contact_target = state["contact_target"]
     # a resumed run keeps the statistics it started with, floored or not (older states: floored)
     std_floors = config.std_floors if state is None else bool(state.get("std_floors", True))
+    force_noise_std = (config.force_noise_std if state is None
+                       else float(state.get("force_noise_std", 0.0)))
+    if not (math.isfinite(force_noise_std) and force_noise_std >= 0.0):
+        raise ValueError(f"force_noise_std must be finite and >= 0, not {force_noise_std}")
 
     episodes = {}
     skipped = []
@@ -364,7 +375,8 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
                  "val_episodes": len(val_names), "skipped_fell": skipped,
                  "train_hours": train_ticks / CONTROL_RATE_HZ / 3600.0,
                  "train_windows": len(train_set),
-                 "contact_target": contact_target, "std_floors": std_floors}
+                 "contact_target": contact_target, "std_floors": std_floors,
+                 "force_noise_std": force_noise_std}
     jerk_ref = q_jerk_stats([episodes[n] for n in val_names])
     metrics_path = out / "metrics.jsonl"
     if state is None and metrics_path.exists():
@@ -382,7 +394,7 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
                     "val_names": val_names, "train_names": train_names,
                     "stats_mean": stats.mean.tolist(), "stats_std": stats.std.tolist(),
                     "contact_target": contact_target, "std_floors": std_floors,
-                    "seed": seed}, state_path)
+                    "force_noise_std": force_noise_std, "seed": seed}, state_path)
         info, nominal_window = discover_latent(net, longest_val, stats)
         card = {"name": name, "config": net_config.to_dict(), "data": data_info, "steps": step,
                 "target_steps": steps, "final": final, "batch": batch, "lr": lr, "seed": seed,
@@ -412,7 +424,13 @@ def train(data: Path, out: Path, config: TrainConfig = TrainConfig(), *, resume:
                disable=not progress, mininterval=1.0 if sys.stderr.isatty() else 30.0)
     tick = time.perf_counter()
     while step < steps:
-        terms = vae_loss(net, *train_set.sample(batch, sample_gen), sample=True,
+        windows, action, targets, contacts = train_set.sample(batch, sample_gen)
+        if force_noise_std > 0.0:
+            windows = windows.clone()
+            forces = windows[..., FEATURE_SLICES["lambda"]]
+            forces += force_noise_std * torch.randn(forces.shape, generator=noise_gen,
+                                                    device=forces.device)
+        terms = vae_loss(net, windows, action, targets, contacts, sample=True,
                          generator=noise_gen)
         optimizer.zero_grad(set_to_none=True)
         terms.total.backward()
