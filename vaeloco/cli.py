@@ -981,13 +981,7 @@ def model_lags_command(model_path: Path, data: Path, episodes_per_cadence: int,
         result = data_lags(model_path, data, DataLagConfig(episodes_per_cadence))
     except (ValueError, FileNotFoundError) as exc:
         raise click.ClickException(str(exc)) from None
-    text = markdown(result)
-    click.echo(text)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "data_lags.json").write_text(json.dumps(result, indent=2) + "\n")
-        (out / "data_lags.md").write_text(text)
-        click.echo(f"written: {out / 'data_lags.json'}, {out / 'data_lags.md'}")
+    _show_and_write(markdown(result), result, out, "data_lags")
 
 
 @model.command("feature-gap")
@@ -1015,13 +1009,17 @@ def model_feature_gap_command(model_path: Path, data: Path, swing_s: float,
         result = feature_gap(model_path, data, swing_s, recipe, cadence_map, stance_s)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         raise click.ClickException(str(exc)) from None
-    text = markdown(result)
+    _show_and_write(markdown(result), result, out, "feature_gap")
+
+
+def _show_and_write(text: str, result: dict, out: Path | None, stem: str) -> None:
+    """Print a result's markdown; with ``out``, also write it and the JSON as ``stem``.*."""
     click.echo(text)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "feature_gap.json").write_text(json.dumps(result, indent=2) + "\n")
-        (out / "feature_gap.md").write_text(text)
-        click.echo(f"written: {out / 'feature_gap.json'}, {out / 'feature_gap.md'}")
+        (out / f"{stem}.json").write_text(json.dumps(result, indent=2) + "\n")
+        (out / f"{stem}.md").write_text(text)
+        click.echo(f"written: {out / (stem + '.json')}, {out / (stem + '.md')}")
 
 
 @main.group()
