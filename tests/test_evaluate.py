@@ -14,8 +14,11 @@ from vaeloco.evaluate import (
     EvaluationConfig,
     dataset_trot_lag_deg,
     evaluate,
+    stand_and_resume_row,
     summary_row,
+    swing_row,
     trot_phase_lag,
+    twist_row,
     walking_range,
     write_evaluation,
 )
@@ -94,17 +97,18 @@ CADENCES_MODEL = (Path(__file__).resolve().parents[1]
 
 def test_the_paper_recipe_walks_the_fast_cadences_on_the_several_cadence_model() -> None:
     """Paper recipe (z[d] written, the encoder gives the rest): the gait follows the drive at
-    0.25 s and 0.15 s, where the one-cadence model's shank hits the ground (BENCHMARKS.md)."""
-    config = EvaluationConfig.quick(recipe="paper", swings_s=(0.5, 0.25, 0.15),
-                                    swing_height_fraction=None)
-    result = evaluate(CADENCES_MODEL, config, progress=False)
-    by_swing = {row["swing_s"]: row for row in result["swings"]}
-    for swing_s in (0.5, 0.25, 0.15):
-        row = by_swing[swing_s]
+    0.25 s and 0.15 s, where the one-cadence model's shank hits the ground (BENCHMARKS.md). Only
+    the evaluation's rows asserted here run (each row is a fresh closed loop from the stand,
+    which trots at the dataset's 0.5 s first)."""
+    config = EvaluationConfig.quick(recipe="paper")
+    for swing_s in (0.25, 0.15):
+        row = swing_row(CADENCES_MODEL, config, swing_s)
         assert row["fell"] is None and row["swings"] >= 4, row
         assert abs(row["measured_swing_s"] / swing_s - 1.0) < 0.2, row
-    assert result["stand_and_resume"]["stands"] and result["stand_and_resume"]["resumes"]
-    assert result["vx"]["measured"] > 0.2 and result["wz"]["measured"] > 0.3
+    stand = stand_and_resume_row(CADENCES_MODEL, config)
+    assert stand["stands"] and stand["resumes"], stand
+    assert twist_row(CADENCES_MODEL, config, "vx")["measured"] > 0.2
+    assert twist_row(CADENCES_MODEL, config, "wz")["measured"] > 0.3
 
 
 def test_asking_for_a_cadence_map_that_is_not_there_is_a_usage_error(tmp_path) -> None:
