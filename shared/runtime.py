@@ -156,7 +156,7 @@ class ServiceRuntime:
         if not os.environ.get(ZENOH_RUNTIME_ENV):
             os.environ[ZENOH_RUNTIME_ENV] = LEAN_RUNTIME
         self.session = zenoh.open(self.settings.to_config())
-        self._declared: list[Any] = []  # publishers
+        self._publishers: list[zenoh.Publisher] = []
         self._subscribers: list[zenoh.Subscriber] = []
         # One handler at a time (re-entrant: a handler's own put may deliver to this session)
         self._handler_lock = threading.RLock()
@@ -193,7 +193,7 @@ class ServiceRuntime:
         """A message publisher; ``express`` sends at once, ``drop`` sheds load when congested."""
         congestion = zenoh.CongestionControl.DROP if drop else zenoh.CongestionControl.BLOCK
         pub = self.session.declare_publisher(key, express=express, congestion_control=congestion)
-        self._declared.append(pub)
+        self._publishers.append(pub)
         return Publisher(pub, self.counters if count else None)
 
     def subscribe(self, key: str, cls: type[Message] | None,
@@ -300,7 +300,7 @@ class ServiceRuntime:
             pass
         idle = self._handler_lock.acquire(timeout=2.0)
         try:
-            for publisher in reversed(self._declared):
+            for publisher in reversed(self._publishers):
                 publisher.undeclare()
         except zenoh.ZError:
             pass

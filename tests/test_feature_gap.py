@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from vaeloco.feature_gap import FEATURE_NAMES, compare, gait_profile
+from vaeloco.feature_gap import compare, gait_profile
 from vaeloco.shared.clock import CONTROL_RATE_HZ
-from vaeloco.shared.features import FEATURE_SLICES, STATE_DIM, FeatureStats
+from vaeloco.shared.features import FEATURE_NAMES, FEATURE_SLICES, STATE_DIM, FeatureStats
 
 
 def trot_contacts(freq_hz: float, seconds: float) -> np.ndarray:
@@ -51,9 +51,9 @@ def test_the_profile_recovers_a_features_amplitude_phase_and_mean() -> None:
     assert gap["oscillation_gap_rms"] == pytest.approx(0.0, abs=1e-9)
 
 
-def test_every_feature_has_the_name_of_its_block() -> None:
+def test_the_reported_names_are_the_features_own_in_block_order() -> None:
     assert len(FEATURE_NAMES) == STATE_DIM
-    blocks = {"q": "q ", "ee": "ee ", "tau": "tau ", "lambda": "lambda ", "cdot": ("v ", "omega "),
-              "dc": ("dc ", "roll", "pitch")}
+    blocks = {"q": "q_", "ee": "ee_", "tau": "tau_", "lambda": "lambda_", "cdot": ("v_", "w_"),
+              "dc": "dc_"}
     for block, cut in FEATURE_SLICES.items():
         assert all(name.startswith(blocks[block]) for name in FEATURE_NAMES[cut]), block

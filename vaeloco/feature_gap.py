@@ -20,20 +20,9 @@ from typing import Any
 import numpy as np
 
 from vaeloco.shared.clock import TICK_S
-from vaeloco.shared.features import FeatureStats
+from vaeloco.shared.features import FEATURE_NAMES, FeatureStats
 from vaeloco.shared.vae_latent import fourier_at, gait_cycle, swing_sign
 from vaeloco.shared.vae_model import VaeModel
-
-LEGS = ("LF", "RF", "LH", "RH")
-JOINTS = ("HAA", "HFE", "KFE")
-AXES = ("x", "y", "z")
-FEATURE_NAMES = (
-    [f"q {leg} {j}" for leg in LEGS for j in JOINTS]
-    + [f"ee {leg} {a}" for leg in LEGS for a in AXES]
-    + [f"tau {leg} {j}" for leg in LEGS for j in JOINTS]
-    + [f"lambda {leg} {a}" for leg in LEGS for a in AXES]
-    + ["v x", "v y", "v z", "omega x", "omega y", "omega z"]
-    + ["dc x", "dc y", "dc z", "roll", "pitch", "dc yaw"])
 
 COMMAND_INTERVAL_TICKS = 2000  # the dataset's twist commands are resampled every 5 s
 RAMP_TICKS = 300  # the operator's ramp to a new command, skipped
