@@ -7,7 +7,8 @@
 #   VAELOCO_ROBOT=anymal_c docker compose up          # ANYmal C
 #   VAELOCO_RECIPE=paper docker compose up            # the VAE planner writes z[d] only
 #   VAELOCO_TWIST_FEEDBACK_PER_S=1 docker compose up  # our deviations, read by `run planner`:
-#     also VAELOCO_CADENCE_MAP=1, VAELOCO_JOINT_LEAD_S=0.015, VAELOCO_STAND_AT_ZERO_AMPLITUDE=1
+#     also VAELOCO_CADENCE_MAP=1, VAELOCO_JOINT_LEAD_S=0.015, VAELOCO_STAND_AT_ZERO_AMPLITUDE=1,
+#     VAELOCO_LATENT_CUTOFF_HZ=40
 #   VAELOCO_LOCKSTEP=1 docker compose up --scale scenario=0   # lockstep, no scenario
 #   zenoh --config credentials/user.json5 put -k vaeloco/anymal_b/operator/gait/set -v '{"swing_s": 0.3}'
 #   VAELOCO_CREDENTIALS=credentials vaeloco gait set --swing 0.3
@@ -34,6 +35,7 @@ x-vaeloco: &vaeloco
     VAELOCO_JOINT_LEAD_S: ${VAELOCO_JOINT_LEAD_S:-}
     VAELOCO_TWIST_FEEDBACK_PER_S: ${VAELOCO_TWIST_FEEDBACK_PER_S:-}
     VAELOCO_STAND_AT_ZERO_AMPLITUDE: ${VAELOCO_STAND_AT_ZERO_AMPLITUDE:-}
+    VAELOCO_LATENT_CUTOFF_HZ: ${VAELOCO_LATENT_CUTOFF_HZ:-}
     MUJOCO_GL: osmesa
 
 services:

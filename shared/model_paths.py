@@ -11,11 +11,12 @@ from pathlib import Path
 
 MODELS_DIR = Path(str(files("vaeloco.models")))
 # The planner's and the monitor's default: the paper's smallest model that transferred (§V-C),
-# retrained with the per-feature std floors of vaeloco.shared.features. (The shipped l125 predates
-# the floors; with z[d] alone it did not walk closed loop, with the quadrature phase dims it walks
-# too: 14 s in place at swing 0.25 s, measured 0.229 s.)
+# retrained with the per-feature std floors of vaeloco.shared.features, walked with the
+# quadrature recipe.
 DEFAULT_MODEL = MODELS_DIR / "anymal_b_l6_w128" / "model.pt"
-ORIGINAL_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"  # the paper's size (Table I "O")
+# The paper's size (Table I "O"), trained on the time-scaled 96-minute data: walks with the
+# paper's recipe (z[d] alone) and our cadence map (models/README.md).
+ORIGINAL_MODEL = MODELS_DIR / "anymal_b_l125_w256" / "model.pt"
 REPOSITORY_DIR = MODELS_DIR.parent  # in a checkout; in an installed wheel, the site-packages
 
 

@@ -136,13 +136,16 @@ def test_the_planners_deviations_come_from_the_environment_compose_passes(monkey
     defaults = parse_run(command).params
     assert not defaults["cadence_map"] and not defaults["stand_at_zero_amplitude"]
     assert defaults["joint_lead_s"] == 0.0 and defaults["twist_feedback_per_s"] == 0.0
+    assert defaults["latent_cutoff_hz"] == 10.0  # the paper's (§IV-C)
     for variable, value in (("VAELOCO_CADENCE_MAP", "1"), ("VAELOCO_JOINT_LEAD_S", "0.015"),
                             ("VAELOCO_TWIST_FEEDBACK_PER_S", "1"),
-                            ("VAELOCO_STAND_AT_ZERO_AMPLITUDE", "1")):
+                            ("VAELOCO_STAND_AT_ZERO_AMPLITUDE", "1"),
+                            ("VAELOCO_LATENT_CUTOFF_HZ", "40")):
         monkeypatch.setenv(variable, value)
     params = parse_run(command).params
     assert params["cadence_map"] and params["stand_at_zero_amplitude"]
     assert params["joint_lead_s"] == 0.015 and params["twist_feedback_per_s"] == 1.0
+    assert params["latent_cutoff_hz"] == 40.0
     monkeypatch.setenv("VAELOCO_TWIST_FEEDBACK_PER_S", "50")  # out of range: a usage error
     with pytest.raises(click.BadParameter):
         parse_run(command)

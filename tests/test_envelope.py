@@ -2,12 +2,15 @@
 envelope, lockstep, the whole walking system of ``vaeloco up``). A twist at amplitude 0:
 tests/services/operator/test_stand_semantics.py."""
 
+import dataclasses
+
 import pytest
 
 from vaeloco.closed_loop import MIN_BASE_HEIGHT_M
 from vaeloco.envelope import CornerRunConfig, measure
 from vaeloco.services.operator.envelope import envelope_for
-from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.services.planner.recipe import Deviations
+from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 
 
 @pytest.mark.timeout(1200)
@@ -25,3 +28,29 @@ def test_every_corner_of_the_shipped_envelope_walks():
     assert min(r.lowest_base_m for r in results) > MIN_BASE_HEIGHT_M + 0.05
     moving = [r for r in results if r.gait["vx"] > 0.0]
     assert all(r.vx_mps > 0.0 for r in moving)  # it walks where it is told, not just stands
+
+
+# The shipped 125/256 as its card runs it (models/anymal_b_l125_w256/card.md).
+ORIGINAL_SET_UP = Deviations(cadence_map=True, twist_feedback_per_s=1.0,
+                             stand_at_zero_amplitude=True)
+
+
+@pytest.mark.timeout(900)
+def test_the_125_256_envelope_walks_at_its_fastest_swing_and_stance_0():
+    """Its measured envelope (BENCHMARKS.md, "An envelope for the shipped 125/256") at the
+    corners where every wider candidate fell: the fastest swing at stance 0, both amplitude
+    ends, all eight twist signs (the whole envelope's 69 corners: `vaeloco envelope`)."""
+    envelope, warning = envelope_for("vae", ORIGINAL_MODEL, "paper", ORIGINAL_SET_UP)
+    assert warning is None
+    fastest = envelope.swing_s[0]
+    hardest = dataclasses.replace(envelope, swing_s=(fastest, fastest),
+                                  moving_swing_max_s=fastest, stance_s=(0.0, 0.0))
+    config = CornerRunConfig(model_path=ORIGINAL_MODEL, recipe="paper",
+                             deviations=ORIGINAL_SET_UP, nominal_s=1.0, hold_s=2.0)
+    results = measure(hardest, config, workers=2, progress=False)
+    assert len(results) >= 16
+    fell = [r for r in results if not r.walked]
+    assert not fell, "\n".join(f"{r.gait}: {r.fell} at {r.fell_at_s:.2f} s" for r in fell)
+    assert min(r.lowest_base_m for r in results) > MIN_BASE_HEIGHT_M + 0.05
+    forward = [r for r in results if r.gait["vx"] > 0.0]
+    assert all(r.vx_mps > 0.1 for r in forward)  # it walks where it is told, not just stands

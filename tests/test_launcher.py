@@ -70,8 +70,8 @@ def test_run_monitor_and_planner_take_the_model(monkeypatch):
     assert refused.exit_code == 2 and "--joint-lead-s" in refused.output
 
 
-def test_up_hands_the_joint_lead_the_twist_feedback_and_the_stance_to_the_planner_only(
-        monkeypatch):
+def test_up_hands_the_deviations_to_the_planner_and_to_the_operator_only(monkeypatch):
+    """The planner walks with them; the operator picks the envelope measured with them."""
     monkeypatch.setattr(launcher, "Launcher", FakeLauncher)
     result = CliRunner().invoke(main, ["up", "--recipe", "paper", "--joint-lead-s", "0.03",
                                        "--twist-feedback-per-s", "1",
@@ -85,8 +85,11 @@ def test_up_hands_the_joint_lead_the_twist_feedback_and_the_stance_to_the_planne
     assert args[args.index("--joint-lead-s") + 1] == "0.03"
     assert args[args.index("--twist-feedback-per-s") + 1] == "1"
     assert "--stand-at-zero-amplitude" in args
+    assert services["operator"][services["operator"].index("--recipe"):] == args[
+        args.index("--recipe"):]  # the same recipe, deviations and model
     for option in ("--joint-lead-s", "--twist-feedback-per-s", "--stand-at-zero-amplitude"):
-        assert not any(option in args for name, args in services.items() if name != "planner")
+        assert not any(option in args for name, args in services.items()
+                       if name not in ("planner", "operator"))
 
 
 def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(monkeypatch,
@@ -111,9 +114,9 @@ def test_up_hands_the_cadence_map_option_to_the_planner_only_when_there_is_one(m
     assert result.exit_code == 0, result.output
     assert "recipe paper + cadence map" in result.output
     services = dict(FakeLauncher.plans[-1].services)
-    assert "--cadence-map" in services["planner"]
+    assert "--cadence-map" in services["planner"] and "--cadence-map" in services["operator"]
     assert not any("--cadence-map" in args for name, args in services.items()
-                   if name != "planner")
+                   if name not in ("planner", "operator"))
 
 
 def test_services_get_mujoco_without_gl_unless_the_user_chose_one(monkeypatch):

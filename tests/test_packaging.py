@@ -48,6 +48,10 @@ def test_wheel_installs_one_namespace_with_every_module_and_the_models(wheel: Pa
             assert f"vaeloco/models/{model}/{file_name}" in names
     # the measured cadence map `--cadence-map` needs, beside the checkpoint that has one
     assert "vaeloco/models/anymal_b_l125_w256/cadence_paper.json" in names
+    # and the measured envelopes the operator enforces, one per planner set-up
+    assert "vaeloco/models/anymal_b_l6_w128/envelope_quadrature.json" in names
+    assert ("vaeloco/models/anymal_b_l125_w256/envelope_paper_cadence_twist1_stand0.json"
+            in names)
     assert not any("state.pt" in name for name in names)  # training state stays out
 
 

@@ -18,6 +18,7 @@ from vaeloco.shared.messages import DEFAULT_RECIPE, LATENT_RECIPES
 from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 from vaeloco.shared.robots import ROBOT_NAMES
 from vaeloco.shared.runtime import configure_logging
+from vaeloco.shared.vae_filter import CUTOFF_HZ
 
 PLANNERS = ("vae", "stand", "expert", "none")  # "none": neither planner nor WBC (freeze drives)
 robot_option = click.option("--robot", type=click.Choice(ROBOT_NAMES), default="anymal_b",
@@ -66,6 +67,12 @@ def vae_deviation_options(service: bool = False) -> Callable:
             help="VAE planner: at amplitude 0 plan all four feet in stance, whatever the contact "
                  "predictor says (ours; the time-scaled 125/256 needs it to stand, BENCHMARKS.md"
                  f"{also('stand_at_zero_amplitude')})."),
+        click.option(
+            "--latent-cutoff-hz", type=click.FloatRange(1.0, 100.0), default=CUTOFF_HZ,
+            show_default=True, envvar=envvar("latent_cutoff_hz"),
+            help="VAE planner: the latent trajectory's low-pass cut-off (the paper's 10 Hz, "
+                 "§IV-C; higher cuts its 22.5 ms delay, BENCHMARKS.md"
+                 f"{also('latent_cutoff_hz')})."),
     ]
 
     def decorate(command: Callable) -> Callable:
@@ -355,15 +362,16 @@ def run_monitor(robot: str, zenoh_mode: str | None, connect: str | None, listen:
               show_default=True, help="Whose gait envelope to enforce.")
 @model_option
 @recipe_option
+@vae_deviation_options(service=True)
 def run_operator(robot: str, zenoh_mode: str | None, connect: str | None, listen: str | None,
                  credentials: Path | None, planner_mode: str, model_path: Path | None,
-                 recipe: str) -> None:
-    """The one writer of the gait: operator/gait/set in (refused outside the planner's
-    measured envelope), operator/gait out."""
+                 recipe: str, deviations: Deviations) -> None:
+    """The one writer of the gait: operator/gait/set in (refused outside the envelope
+    measured for the planner with this recipe and these deviations), operator/gait out."""
     _service_environment("operator", zenoh_mode, connect, listen, credentials)
     from vaeloco.services.operator.node import main as operator_main
 
-    operator_main(robot, planner_mode, model_path, recipe)
+    operator_main(robot, planner_mode, model_path, recipe, deviations=deviations)
 
 
 @run.command("recorder")
@@ -734,6 +742,7 @@ def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) 
               path_type=Path), default=None, help="VAE checkpoint (default: the shipped one).")
 @robot_option
 @judged_recipe_option
+@vae_deviation_options()
 @click.option("--swing", "swing_s", type=(float, float), default=None,
               help="Candidate swing range, s (default: the model's envelope file, else the "
                    "message contract's range).")
@@ -753,7 +762,7 @@ def calibrate_cadence_command(model_path: Path | None, robot: str, recipe: str) 
                    "enforces it).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder (default: runs/envelope/<model>_<recipe>).")
-def envelope_command(model_path: Path | None, robot: str, recipe: str,
+def envelope_command(model_path: Path | None, robot: str, recipe: str, deviations: Deviations,
                      swing_s: tuple[float, float] | None, moving_swing_max_s: float | None,
                      stance_s: tuple[float, float] | None,
                      amplitude: tuple[float, float] | None, vx_max_mps: float | None,
@@ -769,7 +778,8 @@ def envelope_command(model_path: Path | None, robot: str, recipe: str,
     from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 
     model_path = model_path or DEFAULT_MODEL
-    candidate, _ = envelope_for("vae", model_path, recipe)
+    _check_cadence_map(model_path, recipe, deviations.cadence_map)
+    candidate, _ = envelope_for("vae", model_path, recipe, deviations)
     given = {"swing_s": swing_s, "moving_swing_max_s": moving_swing_max_s, "stance_s": stance_s,
              "amplitude": amplitude, "vx_max_mps": vx_max_mps, "vy_max_mps": vy_max_mps,
              "wz_max_radps": wz_max_radps}
@@ -782,11 +792,13 @@ def envelope_command(model_path: Path | None, robot: str, recipe: str,
                and not _inside_contract(name, value)]
     if outside:
         raise click.BadParameter("outside the GaitParams contract: " + ", ".join(outside))
-    config = CornerRunConfig(robot=robot, model_path=model_path, recipe=recipe)
+    config = CornerRunConfig(robot=robot, model_path=model_path, recipe=recipe,
+                             deviations=deviations)
     results = measure(candidate, config, workers=workers)
     table = markdown_table(results)
     walked = sum(r.walked for r in results)
-    out_dir = out_dir or Path("runs") / "envelope" / f"{model_path.parent.name}_{recipe}"
+    out_dir = out_dir or (Path("runs") / "envelope"
+                          / f"{model_path.parent.name}_{recipe}{deviations.folder_suffix()}")
     out_dir.mkdir(parents=True, exist_ok=True)
     record = {"envelope": candidate.to_json(),
               "config": {**dataclasses.asdict(config), "model_path": path_for_results(model_path)},
@@ -801,9 +813,9 @@ def envelope_command(model_path: Path | None, robot: str, recipe: str,
             raise click.ClickException("not every corner walked: no envelope written")
         date = datetime.now(UTC).date().isoformat()
         measured = dataclasses.replace(candidate, source=(
-            f"vaeloco envelope --recipe {recipe}: all {len(results)} corners walked in "
-            f"lockstep, {date}"))
-        path = envelope_path(model_path, recipe)
+            f"vaeloco envelope --recipe {recipe} {' '.join(deviations.planner_args())}".rstrip()
+            + f": all {len(results)} corners walked in lockstep, {date}"))
+        path = envelope_path(model_path, recipe, deviations)
         measured.save(path)
         click.echo(f"envelope written: {path}")
 

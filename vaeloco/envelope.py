@@ -1,4 +1,4 @@
-"""Measure a gait envelope: ``vaeloco envelope [--model M] [--recipe R]``.
+"""Measure a gait envelope: ``vaeloco envelope [--model M] [--recipe R] [deviations]``.
 
 Each corner of a candidate :class:`~vaeloco.services.operator.envelope.GaitEnvelope` (every
 combination of its limits) is walked in one process, lockstep, with the whole walking system as
@@ -23,6 +23,7 @@ from vaeloco.loops import WalkConfig, default_gait, walk_loop
 from vaeloco.services.monitor.core import MonitorConfig
 from vaeloco.services.operator.core import RateLimits
 from vaeloco.services.operator.envelope import GaitEnvelope
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.shared.messages import DEFAULT_RECIPE, GaitParams
 
 
@@ -31,6 +32,7 @@ class CornerRunConfig:
     robot: str = "anymal_b"
     model_path: Path | None = None  # None: the monitor's default model
     recipe: str = DEFAULT_RECIPE
+    deviations: Deviations = NO_DEVIATIONS  # the VAE planner's departures from the paper (ours)
     stand_s: float = 0.5  # standing before the first request
     nominal_s: float = 1.5  # trotting at the nominal gait before the corner's request
     hold_s: float = 3.0  # at the corner, after the operator's ramps have reached it
@@ -66,6 +68,7 @@ def walk_corner(config: CornerRunConfig, corner: GaitParams) -> CornerResult:
     """Walk one corner (see the module docstring)."""
     walk = WalkConfig(robot=config.robot, planner="vae", seed=config.seed,
                       model_path=config.model_path, recipe=config.recipe,
+                      deviations=config.deviations,
                       monitor=MonitorConfig(respond=False))  # as vaeloco up
     loop = walk_loop(dataclasses.replace(walk, gait=GaitParams(amplitude=0.0)))
     nominal = config.nominal(loop.planner.latent.drive_amplitude)

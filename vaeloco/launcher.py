@@ -111,11 +111,11 @@ class LaunchPlan:
             self.services.append(("foxglove", ["--ws-port", str(self.foxglove_port)]))
         lockstep_args = ["--lockstep"] if self.lockstep else []
         recipe = ["--recipe", self.recipe] if self.planner == "vae" else []
+        vae_options = self.deviations.planner_args() if self.planner == "vae" else []
         self.services.append(("operator", ["--planner-mode", self.planner or "stand", *recipe,
-                                           *self._model_args()]))
+                                           *vae_options, *self._model_args()]))
         if self.planner is not None:
             self.services.append(("wbc", list(lockstep_args)))
-            vae_options = self.deviations.planner_args() if self.planner == "vae" else []
             self.services.append(("planner", ["--planner-mode", self.planner, *recipe,
                                               *vae_options, *self._model_args()]))
             if self.monitor:

@@ -17,6 +17,7 @@ from vaeloco.closed_loop import ClosedLoop
 from vaeloco.services.monitor.core import MonitorConfig, MonitorCore
 from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.planner.expert import ExpertPlanner, ExpertPlannerConfig
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.services.planner.vae_planner import VaePlanner, VaePlannerConfig
 from vaeloco.services.sim.core import SimConfig, SimCore
@@ -96,6 +97,7 @@ class WalkConfig:
     seed: int = 0
     model_path: Path | None = None  # None: the monitor config's model
     recipe: str = DEFAULT_RECIPE  # the VAE planner's latent recipe
+    deviations: Deviations = NO_DEVIATIONS  # the VAE planner's departures from the paper (ours)
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     gait: GaitParams | None = None  # None: default_gait(planner)
     swing_s: float | None = None  # replaces the gait's swing duration (constant-cadence runs)
@@ -120,7 +122,8 @@ def walk_loop(config: WalkConfig) -> ClosedLoop:
         wbc = WbcCore(dataset_wbc_config(config.robot))
         amplitude = None
     else:
-        planner = VaePlanner(VaePlannerConfig(monitor_config.model_path, recipe=config.recipe),
+        planner = VaePlanner(VaePlannerConfig(monitor_config.model_path, recipe=config.recipe,
+                                              **config.deviations.as_dict()),
                              robot)
         wbc = WbcCore(WbcConfig(robot=config.robot))
         latent = monitor.model.latent

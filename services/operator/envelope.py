@@ -20,6 +20,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.shared.messages import DEFAULT_RECIPE, GaitParams, MessageError
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 
@@ -133,24 +134,28 @@ class GaitEnvelope:
             raise ValueError(f"{path}: not a gait envelope ({exc})") from None
 
 
-def envelope_path(model_path: Path, recipe: str) -> Path:
-    """Where the envelope of a VAE checkpoint with a latent recipe lives: beside the model."""
-    return Path(model_path).parent / f"envelope_{recipe}.json"
+def envelope_path(model_path: Path, recipe: str, deviations: Deviations = NO_DEVIATIONS) -> Path:
+    """Where the envelope of a VAE checkpoint with a latent recipe and our deviations lives:
+    beside the model, ``envelope_<recipe><deviations' suffix>.json`` (each planner set-up walks
+    differently, so each has its own measured envelope)."""
+    return Path(model_path).parent / f"envelope_{recipe}{deviations.folder_suffix()}.json"
 
 
 def envelope_for(planner_mode: str, model_path: Path | None = None,
-                 recipe: str = DEFAULT_RECIPE) -> tuple[GaitEnvelope, str | None]:
+                 recipe: str = DEFAULT_RECIPE,
+                 deviations: Deviations = NO_DEVIATIONS) -> tuple[GaitEnvelope, str | None]:
     """The envelope the operator enforces for the planner it serves, and a warning when nothing
     measured bounds it (then: the message contract's ranges). ``vae``: the file beside the
-    model (``model_path`` None: the shipped default model)."""
+    model (``model_path`` None: the shipped default model) for this recipe and deviations."""
     if planner_mode != "vae":
         return GaitEnvelope.contract(), (f"no gait envelope is measured for the {planner_mode} "
                                          "planner: only the message contract's ranges apply")
-    path = envelope_path(Path(model_path or DEFAULT_MODEL), recipe)
+    path = envelope_path(Path(model_path or DEFAULT_MODEL), recipe, deviations)
     if not path.exists():
-        return GaitEnvelope.contract(), (f"no gait envelope at {path} (measure one with "
-                                         "`vaeloco envelope --write`): only the message "
-                                         "contract's ranges apply")
+        return GaitEnvelope.contract(), (
+            f"no gait envelope at {path} for {deviations.label(recipe)} (measure one with "
+            "`vaeloco envelope --write` and the same options): only the message contract's "
+            "ranges apply")
     return GaitEnvelope.load(path), None
 
 

@@ -23,6 +23,7 @@ import zenoh
 
 from vaeloco.services.operator.core import OperatorCore
 from vaeloco.services.operator.envelope import envelope_for
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.shared.clock import CLOCK_TICKS, TICK_S
 from vaeloco.shared.lockstep import LockstepParticipant
 from vaeloco.shared.messages import DEFAULT_RECIPE, Clock, GaitOverride, GaitParams, encode
@@ -131,9 +132,10 @@ class OperatorNode:
 
 
 def main(robot: str, planner_mode: str = "vae", model_path: Path | None = None,
-         recipe: str = DEFAULT_RECIPE) -> None:
-    """Serve the gait of the planner ``planner_mode`` (its envelope bounds every request)."""
-    envelope, warning = envelope_for(planner_mode, model_path, recipe)
+         recipe: str = DEFAULT_RECIPE, deviations: Deviations = NO_DEVIATIONS) -> None:
+    """Serve the gait of the planner ``planner_mode`` run with ``recipe`` and ``deviations``
+    (its measured envelope bounds every request)."""
+    envelope, warning = envelope_for(planner_mode, model_path, recipe, deviations)
     if warning:
         log.warning(warning)
     else:

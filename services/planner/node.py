@@ -38,6 +38,7 @@ from vaeloco.shared.messages import (
 )
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.runtime import ServiceRuntime
+from vaeloco.shared.vae_filter import CUTOFF_HZ
 
 log = logging.getLogger("vaeloco.planner")
 PLANNER_MODES = ("stand", "expert", "vae")
@@ -83,6 +84,9 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
                      config.twist_feedback_per_s)
         if config.stand_at_zero_amplitude:
             log.info("vae planner: all four feet planned in stance at amplitude 0 (ours)")
+        if config.latent_cutoff_hz != CUTOFF_HZ:
+            log.info("vae planner: latent low-pass at %g Hz (ours; the paper's %g Hz)",
+                     config.latent_cutoff_hz, CUTOFF_HZ)
         if vae.cadence is not None:
             log.info("vae planner: cadence map on: drive swing %s s for commanded %s s",
                      [round(vae.drive_swing_s(s), 4) for s in (0.5, 0.25, 0.125)],

@@ -46,7 +46,7 @@ from vaeloco.shared.messages import (
 )
 from vaeloco.shared.model_paths import DEFAULT_MODEL
 from vaeloco.shared.robots import Robot
-from vaeloco.shared.vae_filter import LatentLowPass
+from vaeloco.shared.vae_filter import CUTOFF_HZ, LatentLowPass
 from vaeloco.shared.vae_model import VaeModel, load_model
 
 MAX_JOINT_LEAD_S = 0.045  # 18 of the decoded horizon's 20 rows (400 Hz)
@@ -59,7 +59,10 @@ MAX_CATCH_UP_TICKS = 40  # ours: 0.1 s of drive phase and latent filter advanced
 @dataclass(frozen=True)
 class VaePlannerConfig:
     model_path: Path = DEFAULT_MODEL
-    latent_cutoff_hz: float = 10.0  # 2nd-order Butterworth on the latent trajectory (§IV-C)
+    # 2nd-order Butterworth on the latent trajectory (§IV-C: 10 Hz). Its group delay, 22.5 ms
+    # at 10 Hz, is part of the robot's swings' lag behind the drive (BENCHMARKS.md, "The latent
+    # filter's delay").
+    latent_cutoff_hz: float = CUTOFF_HZ
     contact_threshold: float = 0.5  # predicted probability above which a foot is in stance
     # What the WBC's swing-foot task tracks: "joints" = forward kinematics of the decoded joint
     # angles (§III-B); "feet" = the decoded foot positions (ee) placed with the planned base pose.

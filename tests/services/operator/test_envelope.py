@@ -3,8 +3,9 @@ import json
 import pytest
 
 from vaeloco.services.operator.envelope import GaitEnvelope, envelope_for, envelope_path
+from vaeloco.services.planner.recipe import NO_DEVIATIONS, Deviations
 from vaeloco.shared.messages import GaitParams, MessageError
-from vaeloco.shared.model_paths import DEFAULT_MODEL
+from vaeloco.shared.model_paths import DEFAULT_MODEL, ORIGINAL_MODEL
 
 ENVELOPE = GaitEnvelope(swing_s=(0.15, 0.5), moving_swing_max_s=0.35, stance_s=(0.0, 0.2),
                         amplitude=(1.0, 2.0), vx_max_mps=0.5, vy_max_mps=0.2, wz_max_radps=0.5,
@@ -64,9 +65,15 @@ def test_a_file_round_trips_and_a_bad_one_is_named(tmp_path):
         GaitEnvelope.load(path)
 
 
-def test_the_shipped_model_has_a_measured_envelope_that_holds_the_demo():
-    envelope, warning = envelope_for("vae", DEFAULT_MODEL, "quadrature")
-    assert warning is None and envelope_path(DEFAULT_MODEL, "quadrature").exists()
+@pytest.mark.parametrize(("model", "recipe", "deviations"), [
+    (DEFAULT_MODEL, "quadrature", NO_DEVIATIONS),
+    # the 125/256 as its card runs it
+    (ORIGINAL_MODEL, "paper", Deviations(cadence_map=True, twist_feedback_per_s=1.0,
+                                         stand_at_zero_amplitude=True))])
+def test_the_shipped_models_have_measured_envelopes_that_hold_the_demo(model, recipe,
+                                                                        deviations):
+    envelope, warning = envelope_for("vae", model, recipe, deviations)
+    assert warning is None and envelope_path(model, recipe, deviations).exists()
     assert "corners walked" in envelope.source
     # The demo square's requests (services/scenario) are inside: 312.5 -> 150 ms swings, stance
     # 0 to 75 ms, 0.8 to 1 times the drive amplitude, 0.3 m/s, 0.4 rad/s.
@@ -75,10 +82,26 @@ def test_the_shipped_model_has_a_measured_envelope_that_holds_the_demo():
     from vaeloco.services.scenario.core import scenario_steps
 
     core = OperatorCore(envelope=envelope)
-    for step in scenario_steps("square", scenario_amplitude(None)):
+    for step in scenario_steps("square", scenario_amplitude(model)):
         core.apply_request(json.dumps(step.request).encode())
 
 
 def test_planners_without_a_measured_envelope_get_the_contract_and_a_warning():
     envelope, warning = envelope_for("expert")
     assert envelope == GaitEnvelope.contract() and "expert" in warning
+
+
+def test_each_planner_set_up_has_its_own_envelope_file(tmp_path):
+    """An envelope measured without our deviations does not bound the planner run with them
+    (it walks differently), and the other way round."""
+    model = tmp_path / "model.pt"
+    deviations = Deviations(cadence_map=True, twist_feedback_per_s=1.0)
+    path = envelope_path(model, "paper", deviations)
+    assert path.name == "envelope_paper_cadence_twist1.json"
+    assert envelope_path(model, "paper", NO_DEVIATIONS).name == "envelope_paper.json"
+    ENVELOPE.save(path)
+    assert envelope_for("vae", model, "paper", deviations) == (ENVELOPE, None)
+    envelope, warning = envelope_for("vae", model, "paper")  # the paper's planner: not measured
+    assert envelope == GaitEnvelope.contract() and "envelope_paper.json" in warning
+    envelope, warning = envelope_for("vae", model, "paper", Deviations(cadence_map=True))
+    assert envelope == GaitEnvelope.contract() and "paper + cadence map" in warning

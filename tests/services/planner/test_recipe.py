@@ -17,18 +17,25 @@ def test_labels_and_folder_suffixes_name_every_deviation_and_nothing_else():
     assert ALL.label("paper") == ("paper + cadence map + joint lead 15 ms + twist feedback 1/s "
                                   "+ stance at amplitude 0")
     assert ALL.folder_suffix() == "_cadence_lead15ms_twist1_stand0"
+    cutoff = Deviations(latent_cutoff_hz=40.0)
+    assert cutoff.label("paper") == "paper + latent cut-off 40 Hz"
+    assert cutoff.folder_suffix() == "_cutoff40hz"
+    assert Deviations(latent_cutoff_hz=10.0) == NO_DEVIATIONS  # the paper's cut-off
 
 
+@pytest.mark.parametrize("service", ["planner", "operator"])  # operator: the envelope's file
 @pytest.mark.parametrize("deviations", [NO_DEVIATIONS, ALL, Deviations(joint_lead_s=0.03),
-                                        Deviations(twist_feedback_per_s=2.5)])
-def test_the_launchers_planner_arguments_give_the_planner_the_same_deviations(
-        deviations, monkeypatch):
+                                        Deviations(twist_feedback_per_s=2.5),
+                                        Deviations(latent_cutoff_hz=40.0)])
+def test_the_launchers_planner_arguments_give_the_service_the_same_deviations(
+        service, deviations, monkeypatch):
+    import vaeloco.services.operator.node as operator_node
     import vaeloco.services.planner.node as planner_node
 
     seen = {}
-    monkeypatch.setattr(planner_node, "main",
+    monkeypatch.setattr({"planner": planner_node, "operator": operator_node}[service], "main",
                         lambda *args, deviations, **kwargs: seen.update(d=deviations))
-    result = CliRunner().invoke(main, ["run", "planner", "--planner-mode", "vae",
+    result = CliRunner().invoke(main, ["run", service, "--planner-mode", "vae",
                                        *deviations.planner_args()])
     assert result.exit_code == 0, result.output
     assert seen["d"] == deviations
