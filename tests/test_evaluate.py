@@ -156,3 +156,18 @@ def test_the_paper_recipe_with_the_cadence_map_walks_the_papers_sweep() -> None:
     assert result["mid_swing_change"]["fell"] is None
     assert result["vx"]["fell"] is None and result["wz"]["fell"] is None
 
+
+
+def test_the_evaluation_takes_every_planner_deviation_and_records_it():
+    """`vaeloco evaluate` hands each of the CLI's deviations to its config; the recorded config
+    gives them back (a deviation the config lacks made the command fail before it ran)."""
+    import dataclasses
+
+    from vaeloco.evaluate import EvaluationConfig
+    from vaeloco.services.planner.recipe import Deviations
+
+    every = Deviations(cadence_map=True, joint_lead_s=0.015, twist_feedback_per_s=1.0,
+                       stand_at_zero_amplitude=True, latent_cutoff_hz=40.0)
+    config = EvaluationConfig(recipe="paper", **every.as_dict())
+    assert config.deviations == every
+    assert Deviations.from_mapping(dataclasses.asdict(config)) == every

@@ -48,6 +48,7 @@ from vaeloco.shared.geometry import feet_world
 from vaeloco.shared.messages import DEFAULT_RECIPE
 from vaeloco.shared.model_paths import DEFAULT_MODEL, path_for_results
 from vaeloco.shared.robots import get_robot
+from vaeloco.shared.vae_filter import CUTOFF_HZ
 from vaeloco.shared.vae_latent import swing_sign
 from vaeloco.shared.vae_model import LatentInfo, load_model
 
@@ -62,6 +63,7 @@ class EvaluationConfig:
     joint_lead_s: float = 0.0  # the planner's joint reference this far ahead (ours)
     twist_feedback_per_s: float = 0.0  # the planner's twist feedback gain, 1/s (ours)
     stand_at_zero_amplitude: bool = False  # the planner's all-stance plan at amplitude 0 (ours)
+    latent_cutoff_hz: float = CUTOFF_HZ  # the planner's latent low-pass (the paper's 10 Hz)
     swings_s: tuple[float, ...] = (0.6, 0.5, 0.4, 0.3125, 0.25, 0.2, 0.15, 0.125, 0.1)
     warmup_s: float = 3.0  # trotting at the dataset's gait before each row's request
     settle_s: float = 2.0  # after a request, before measuring
