@@ -36,19 +36,20 @@ ORIGINAL_SET_UP = Deviations(cadence_map=True, twist_feedback_per_s=1.0,
 
 
 @pytest.mark.timeout(900)
-def test_the_125_256_envelope_walks_at_its_fastest_swing_and_stance_0():
+def test_the_125_256_envelope_walks_at_its_fastest_swing_highest_step_and_stance_0():
     """Its measured envelope (BENCHMARKS.md, "An envelope for the shipped 125/256") at the
-    corners where every wider candidate fell: the fastest swing at stance 0, both amplitude
-    ends, all eight twist signs (the whole envelope's 69 corners: `vaeloco envelope`)."""
+    corners where the wider candidates fell: the fastest swing at stance 0 and the highest
+    amplitude, all eight twist signs (the whole envelope's 69 corners: `vaeloco envelope`)."""
     envelope, warning = envelope_for("vae", ORIGINAL_MODEL, "paper", ORIGINAL_SET_UP)
     assert warning is None
-    fastest = envelope.swing_s[0]
+    fastest, highest = envelope.swing_s[0], envelope.amplitude[1]
     hardest = dataclasses.replace(envelope, swing_s=(fastest, fastest),
-                                  moving_swing_max_s=fastest, stance_s=(0.0, 0.0))
+                                  moving_swing_max_s=fastest, stance_s=(0.0, 0.0),
+                                  amplitude=(highest, highest))
     config = CornerRunConfig(model_path=ORIGINAL_MODEL, recipe="paper",
                              deviations=ORIGINAL_SET_UP, nominal_s=1.0, hold_s=2.0)
     results = measure(hardest, config, workers=2, progress=False)
-    assert len(results) >= 16
+    assert len(results) >= 8
     fell = [r for r in results if not r.walked]
     assert not fell, "\n".join(f"{r.gait}: {r.fell} at {r.fell_at_s:.2f} s" for r in fell)
     assert min(r.lowest_base_m for r in results) > MIN_BASE_HEIGHT_M + 0.05

@@ -66,18 +66,18 @@ def test_sim_holds_then_falls_back_to_damping_when_commands_stop_and_says_so():
                 session.declare_subscriber(keys.error("sim"), lambda s: errors.append(
                     decode(s.payload.to_bytes(), Error))),
                 session.declare_subscriber(keys.stats("sim"), lambda s: stats.append(
-                    decode(s.payload.to_bytes(), Stats)))]
+                    (time.monotonic(), decode(s.payload.to_bytes(), Stats))))]
         procs.start("run", "sim", "--drive-hold-s", "1.5")
         wait_alive(session, keys.alive("sim"))
         time.sleep(2.0)
         with lock:
             height_commanded = states[-1].base_pos_world[2]
-        mode_while_commanded = stats[-1].mode
+        mode_while_commanded = stats[-1][1].mode
         sending.clear()  # the controller dies
+        stopped_at = time.monotonic()
         time.sleep(1.0)
         with lock:
             height_holding = states[-1].base_pos_world[2]
-        mode_holding = stats[-1].mode
         time.sleep(2.5)
         with lock:
             height_after = states[-1].base_pos_world[2]
@@ -85,8 +85,12 @@ def test_sim_holds_then_falls_back_to_damping_when_commands_stop_and_says_so():
             sub.undeclare()
         session.close()
     assert mode_while_commanded == "command"
-    assert mode_holding == "hold" and height_holding > height_commanded - 0.01  # held up
+    # The stats come once a second: the ones sent well after the stop (50 ms to go stale) and
+    # before the 1.5 s hold ends say so (the last one before 1.0 s may predate the switch).
+    modes_holding = [st.mode for t, st in stats if stopped_at + 0.3 < t < stopped_at + 1.5]
+    assert modes_holding and set(modes_holding) == {"hold"}, modes_holding
+    assert height_holding > height_commanded - 0.01  # held up
     assert any("hold" in e.reason for e in errors)
-    assert stats[-1].mode == "damping"
+    assert stats[-1][1].mode == "damping"
     assert any("damping" in e.reason for e in errors)
     assert height_after < height_commanded - 0.05  # damping alone does not hold the robot up
