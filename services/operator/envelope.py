@@ -144,19 +144,27 @@ def envelope_path(model_path: Path, recipe: str, deviations: Deviations = NO_DEV
 def envelope_for(planner_mode: str, model_path: Path | None = None,
                  recipe: str = DEFAULT_RECIPE,
                  deviations: Deviations = NO_DEVIATIONS) -> tuple[GaitEnvelope, str | None]:
-    """The envelope the operator enforces for the planner it serves, and a warning when nothing
-    measured bounds it (then: the message contract's ranges). ``vae``: the file beside the
-    model (``model_path`` None: the shipped default model) for this recipe and deviations."""
+    """The envelope the operator enforces for the planner it serves, and a warning when it was
+    not measured for exactly that planner. ``vae``: the file beside the model (``model_path``
+    None: the shipped default model) for this recipe and these deviations; without one, the
+    recipe's own file (measured without the deviations: the nearest measured bound); without
+    either, the message contract's ranges."""
     if planner_mode != "vae":
         return GaitEnvelope.contract(), (f"no gait envelope is measured for the {planner_mode} "
                                          "planner: only the message contract's ranges apply")
-    path = envelope_path(Path(model_path or DEFAULT_MODEL), recipe, deviations)
-    if not path.exists():
-        return GaitEnvelope.contract(), (
-            f"no gait envelope at {path} for {deviations.label(recipe)} (measure one with "
-            "`vaeloco envelope --write` and the same options): only the message contract's "
-            "ranges apply")
-    return GaitEnvelope.load(path), None
+    model_path = Path(model_path or DEFAULT_MODEL)
+    path = envelope_path(model_path, recipe, deviations)
+    if path.exists():
+        return GaitEnvelope.load(path), None
+    measure_hint = "measure one with `vaeloco envelope --write` and the same options"
+    nearest = envelope_path(model_path, recipe)
+    if deviations != NO_DEVIATIONS and nearest.exists():
+        return GaitEnvelope.load(nearest), (
+            f"no gait envelope at {path} for {deviations.label(recipe)} ({measure_hint}): "
+            f"applying {nearest.name}, measured without the deviations")
+    return GaitEnvelope.contract(), (f"no gait envelope at {path} for {deviations.label(recipe)} "
+                                     f"({measure_hint}): only the message contract's ranges "
+                                     "apply")
 
 
 def _unique(gaits: list[GaitParams]) -> list[GaitParams]:

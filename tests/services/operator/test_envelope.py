@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import pytest
@@ -92,8 +93,8 @@ def test_planners_without_a_measured_envelope_get_the_contract_and_a_warning():
 
 
 def test_each_planner_set_up_has_its_own_envelope_file(tmp_path):
-    """An envelope measured without our deviations does not bound the planner run with them
-    (it walks differently), and the other way round."""
+    """An envelope measured with our deviations bounds only the planner run with exactly them;
+    a set-up without its own file gets the recipe's (with a warning), else the contract."""
     model = tmp_path / "model.pt"
     deviations = Deviations(cadence_map=True, twist_feedback_per_s=1.0)
     path = envelope_path(model, "paper", deviations)
@@ -105,3 +106,8 @@ def test_each_planner_set_up_has_its_own_envelope_file(tmp_path):
     assert envelope == GaitEnvelope.contract() and "envelope_paper.json" in warning
     envelope, warning = envelope_for("vae", model, "paper", Deviations(cadence_map=True))
     assert envelope == GaitEnvelope.contract() and "paper + cadence map" in warning
+    recipe_own = dataclasses.replace(ENVELOPE, swing_s=(0.2, 0.5), source="the recipe's")
+    recipe_own.save(envelope_path(model, "paper"))
+    envelope, warning = envelope_for("vae", model, "paper", Deviations(cadence_map=True))
+    assert envelope == recipe_own and "measured without the deviations" in warning
+    assert envelope_for("vae", model, "paper", deviations) == (ENVELOPE, None)
