@@ -137,7 +137,7 @@ class LogStream:
         self.scene = RobotScene(robot) if self.config.with_scene else None
         self._sequences = _Counters()
         self._phases = PhaseMeter()
-        self._planner_recipe: str | None = None
+        self._planner_recipe: tuple[str, str] | None = None  # (recipe, deviations)
         self._described = False
         self._states_since_description = 0
         self._fixed_frames_sent = False
@@ -197,10 +197,11 @@ class LogStream:
                         SCENE_TOPIC, self.scene.planned_feet(msg, log_time_ns), log_time_ns))
             return
         add(key, self.codec.schema(msg.SCHEMA), self.codec.encode(msg), seq)
-        if isinstance(msg, PlannerLatent) and msg.recipe != self._planner_recipe:
-            self._planner_recipe = msg.recipe
+        if isinstance(msg, PlannerLatent) and (msg.recipe, msg.deviations) != self._planner_recipe:
+            self._planner_recipe = (msg.recipe, msg.deviations)
             self.metadata.append(("vaeloco.planner", {
-                "topic": key, "recipe": msg.recipe, "from_k": str(msg.k),
+                "topic": key, "recipe": msg.recipe, "deviations": msg.deviations,
+                "from_k": str(msg.k),
                 "drive_dim": str(msg.drive_dim), "trot_dim": str(msg.trot_dim),
                 "latent_size": str(len(msg.z))}))
         if isinstance(msg, RobotState) and key == self.keys.state:

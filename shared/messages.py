@@ -203,7 +203,8 @@ class PlannerLatent(Message):
     """The VAE planner's latent of one tick (planner/latent): what its plan was decoded from."""
 
     SCHEMA: ClassVar[str] = "vaeloco.PlannerLatent"
-    VERSION: ClassVar[int] = 4  # 2: recipe and z_encoded; 3: action; 4: drive_swing_s
+    # 2: recipe and z_encoded; 3: action; 4: drive_swing_s; 5: deviations
+    VERSION: ClassVar[int] = 5
     k: int = _int()
     seq: int = _int()
     drive: float = _float()  # drive signal value A sin^3(phi) written into z[drive_dim]
@@ -218,6 +219,9 @@ class PlannerLatent(Message):
     action: np.ndarray = _array(3)
     # the swing the drive ran at [s]: the commanded one, or the cadence map's for it (ours)
     drive_swing_s: float = _float(0.0)
+    # our deviations from the paper's planner, as results name them ("cadence map + twist
+    # feedback 1/s"; empty: none)
+    deviations: str = _str(default="")
 
 
 # The contract's bounds: what a push may say. What the sim accepts without a fall test is far

@@ -41,16 +41,23 @@ class Deviations:
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    def names(self) -> str:
+        """These deviations as results and logs name them, e.g. ``cadence map + twist
+        feedback 1/s`` (empty: the paper's planner)."""
+        parts = ((["cadence map"] if self.cadence_map else [])
+                 + ([f"joint lead {1e3 * self.joint_lead_s:.0f} ms"] if self.joint_lead_s else [])
+                 + ([f"twist feedback {self.twist_feedback_per_s:g}/s"]
+                    if self.twist_feedback_per_s else [])
+                 + (["stance at amplitude 0"] if self.stand_at_zero_amplitude else [])
+                 + ([f"latent cut-off {self.latent_cutoff_hz:g} Hz"]
+                    if self.latent_cutoff_hz != CUTOFF_HZ else []))
+        return " + ".join(parts)
+
     def label(self, recipe: str) -> str:
         """The recipe and these deviations as start-up lines and results name them, e.g.
         ``paper + cadence map + twist feedback 1/s``."""
-        return (recipe + (" + cadence map" if self.cadence_map else "")
-                + (f" + joint lead {1e3 * self.joint_lead_s:.0f} ms" if self.joint_lead_s else "")
-                + (f" + twist feedback {self.twist_feedback_per_s:g}/s"
-                   if self.twist_feedback_per_s else "")
-                + (" + stance at amplitude 0" if self.stand_at_zero_amplitude else "")
-                + (f" + latent cut-off {self.latent_cutoff_hz:g} Hz"
-                   if self.latent_cutoff_hz != CUTOFF_HZ else ""))
+        names = self.names()
+        return f"{recipe} + {names}" if names else recipe
 
     def planner_args(self) -> list[str]:
         """The ``vaeloco run planner`` options that set them (none for the paper's planner)."""

@@ -24,11 +24,12 @@ consulted in this mode.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vaeloco.services.planner.recipe import Deviations
 from vaeloco.services.planner.stand import StandPlanner, StandPlannerConfig
 from vaeloco.shared.cadence_map import load_cadence_map
 from vaeloco.shared.clock import CONTROL_RATE_HZ, TICK_S
@@ -114,6 +115,11 @@ class VaePlannerConfig:
     def joint_lead_rows(self) -> int:
         return round(self.joint_lead_s / TICK_S)
 
+    @property
+    def deviations(self) -> Deviations:
+        """Its departures from the paper's planner (ours), as one value."""
+        return Deviations.from_mapping(asdict(self))
+
 
 class VaePlanner:
     """Plan source ``vae``.
@@ -127,6 +133,7 @@ class VaePlanner:
     def __init__(self, config: VaePlannerConfig, robot: Robot,
                  model: VaeModel | None = None) -> None:
         self.config = config
+        self.deviation_names = config.deviations.names()  # what planner/latent says of them
         self.robot = robot
         self.model = model or load_model(config.model_path)
         if self.model.latent is None:
@@ -189,7 +196,8 @@ class VaePlanner:
                              recipe=self.config.recipe,
                              z_encoded=np.asarray(self.last_z_encoded, dtype=float),
                              action=np.asarray(self.last_action, dtype=float),
-                             drive_swing_s=float(self.last_drive_swing_s))
+                             drive_swing_s=float(self.last_drive_swing_s),
+                             deviations=self.deviation_names)
 
     def observe(self, state: RobotState) -> None:
         """Add a state to the encoder's 400 Hz buffer (a state already seen is ignored)."""

@@ -27,7 +27,7 @@ def measured_swing_s(config: VaePlannerConfig, swing_s: float,
 def measured_and_drive_swing_s(config: VaePlannerConfig, swing_s: float,
                                drive_override_s: float | None = None) -> tuple[float, float]:
     """The robot's median swing over the last 3 of 6 s, and the drive's swing as the
-    planner/latent message of the last plan says it."""
+    planner/latent message of the last plan says it (which also names the deviations)."""
     loop = vae_loop("anymal_b", planner_config=config)
     loop.planner.drive_swing_override_s = drive_override_s
     loop.request(amplitude=loop.planner.latent.drive_amplitude, swing_s=swing_s)
@@ -38,6 +38,7 @@ def measured_and_drive_swing_s(config: VaePlannerConfig, swing_s: float,
             contact.append(np.asarray(tick.next_state.contact, dtype=float))
     assert loop.fall_reason() is None
     latent = decode(encode(loop.planner.latent_message(seq=1)), PlannerLatent)
+    assert latent.deviations == ("cadence map" if config.cadence_map else "")
     return (float(np.median(gait_metrics.swing_durations_s(np.asarray(contact), TICK_S))),
             latent.drive_swing_s)
 

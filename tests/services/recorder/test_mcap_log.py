@@ -147,22 +147,27 @@ def test_states_load_back_as_episode_arrays(tmp_path):
     np.testing.assert_array_equal(episode["k"], np.arange(50))
 
 
-def planner_latent(k: int, recipe: str) -> bytes:
+def planner_latent(k: int, recipe: str, deviations: str = "") -> bytes:
     return encode(PlannerLatent(k=k, seq=k, drive=0.5, z=np.zeros(6), drive_dim=1, trot_dim=3,
                                 recipe=recipe, z_encoded=np.full(6, 0.1),
-                                action=np.array([0.3, 0.0, 0.1]), drive_swing_s=0.25))
+                                action=np.array([0.3, 0.0, 0.1]), drive_swing_s=0.25,
+                                deviations=deviations))
 
 
-def test_the_planners_recipe_is_a_metadata_record(tmp_path):
+def test_the_planners_recipe_and_deviations_are_a_metadata_record(tmp_path):
     path = tmp_path / "run.mcap"
     writer = McapLogWriter(path, ROBOT, config=NO_SCENE)
     topic = "vaeloco/anymal_b/planner/latent"
-    for k, recipe in ((1, "paper"), (2, "paper"), (3, "quadrature")):
-        writer.write(topic, planner_latent(k, recipe), log_time_ns=k)
+    for k, recipe, deviations in ((1, "paper", ""), (2, "paper", ""),
+                                  (3, "paper", "cadence map + twist feedback 1/s"),
+                                  (4, "quadrature", "")):
+        writer.write(topic, planner_latent(k, recipe, deviations), log_time_ns=k)
     writer.close()
     run = log.load(path)
     records = run.metadata["vaeloco.planner"]
-    assert [(r["recipe"], r["from_k"]) for r in records] == [("paper", "1"), ("quadrature", "3")]
+    assert [(r["recipe"], r["deviations"], r["from_k"]) for r in records] == [
+        ("paper", "", "1"), ("paper", "cadence map + twist feedback 1/s", "3"),
+        ("quadrature", "", "4")]
     assert records[0]["drive_dim"] == "1"
     np.testing.assert_allclose(run["planner/latent"]["z_encoded"][0], 0.1, rtol=4e-5)
     np.testing.assert_allclose(run["planner/latent"]["action"][0], [0.3, 0.0, 0.1], rtol=4e-5)
