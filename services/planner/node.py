@@ -38,7 +38,6 @@ from vaeloco.shared.messages import (
 )
 from vaeloco.shared.robots import get_robot
 from vaeloco.shared.runtime import ServiceRuntime
-from vaeloco.shared.vae_filter import CUTOFF_HZ
 
 log = logging.getLogger("vaeloco.planner")
 PLANNER_MODES = ("stand", "expert", "vae")
@@ -76,17 +75,8 @@ def make_planner(mode: str, robot: str, stand_config: StandPlannerConfig | None 
         log.info("vae planner: recipe %s, model %s: writes latent dims %s (drive dim %d), the "
                  "encoder gives the rest", recipe, config.model_path, list(vae.written_dims),
                  vae.latent.drive_dim)
-        if config.joint_lead_s > 0.0:
-            log.info("vae planner: joint reference %.0f ms ahead in the decoded horizon (ours)",
-                     1e3 * config.joint_lead_s)
-        if config.twist_feedback_per_s > 0.0:
-            log.info("vae planner: twist feedback %g/s on the decoder's action (ours)",
-                     config.twist_feedback_per_s)
-        if config.stand_at_zero_amplitude:
-            log.info("vae planner: all four feet planned in stance at amplitude 0 (ours)")
-        if config.latent_cutoff_hz != CUTOFF_HZ:
-            log.info("vae planner: latent low-pass at %g Hz (ours; the paper's %g Hz)",
-                     config.latent_cutoff_hz, CUTOFF_HZ)
+        if vae.deviation_names:
+            log.info("vae planner: our deviations from the paper: %s", vae.deviation_names)
         if vae.cadence is not None:
             log.info("vae planner: cadence map on: drive swing %s s for commanded %s s",
                      [round(vae.drive_swing_s(s), 4) for s in (0.5, 0.25, 0.125)],
